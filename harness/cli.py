@@ -1,0 +1,101 @@
+"""The ``beadcol`` command line. Exit 0 success, 1 a check failed, 2 bad input."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .scene import SceneError, load_scene
+
+EXIT_OK, EXIT_CHECK, EXIT_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, as every bad input
+        self.exit(EXIT_INPUT, f"beadcol: {message}\n")
+
+
+def _run_engines(scene, engines, progress=True):
+    from .engines import run_engine
+
+    rows, trajectories = [], {}
+    for name in engines:
+        row, traj = run_engine(name, scene, progress)
+        rows.append(row)
+        if traj is not None:
+            trajectories[name] = (traj, row["dt"])
+        print(f"{name:>7}: {row['status']:6} R^-1 = {row['reciprocal_response']:.10g}"
+              f"  spread = {row['response_spread']:.2g}  {row['wall_time_s']:.3g} s"
+              + (f"  ({row['message']})" if row["message"] else ""))  # fmt: skip
+    return rows, trajectories
+
+
+def cmd_run(args) -> int:
+    from .engines import ENGINES
+    from .results import rows_frame, write_table, write_trajectory
+
+    for name in args.engine:
+        if name not in ENGINES:
+            raise SceneError(f"--engine: unknown engine {name!r} (known: {', '.join(ENGINES)})")
+    scene = load_scene(args.scene, args.set)
+    rows, trajectories = _run_engines(scene, args.engine or ["native"])
+    out = Path(args.out or f"{Path(args.scene).stem}_results.csv")
+    write_table(out, rows_frame(rows))
+    for name, (z, dt) in trajectories.items():
+        write_trajectory(out.with_name(f"{out.stem}_trajectory_{name}.csv"), z, dt)
+    print(f"wrote {out}")
+    return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
+
+
+def cmd_compare(args) -> int:
+    from .compare import agreement, response_figure
+    from .engines import ENGINES
+    from .results import rows_frame, write_table, write_trajectory
+
+    scene = load_scene(args.scene, args.set)
+    rows, trajectories = _run_engines(scene, list(ENGINES))
+    out = Path(args.out or f"{Path(args.scene).stem}_compare")
+    out.mkdir(parents=True, exist_ok=True)
+    write_table(out / "results.csv", rows_frame(rows))
+    table = agreement(rows)
+    write_table(out / "agreement.csv", table)
+    for name, (z, dt) in trajectories.items():
+        write_trajectory(out / f"trajectory_{name}.csv", z, dt)
+    response_figure(scene, rows, out / "response.png")
+    if len(table):
+        cols = ["engine_a", "engine_b", "relative_difference", "phase_difference_rad",
+                "window_spread", "difference_from"]  # fmt: skip
+        print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.3g}"))
+    print(f"wrote {out}/results.csv, agreement.csv, response.png")
+    return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="beadcol", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("run", help="run one scene on one or more engines")
+    p.add_argument("scene")
+    p.add_argument("--engine", action="append", default=[], help="native, linear, bessel")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    p.add_argument("--out", help="result CSV (default SCENE_results.csv)")
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("compare", help="all engines on one scene and their agreement")
+    p.add_argument("scene")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    p.add_argument("--out", help="output folder (default SCENE_compare)")
+    p.set_defaults(func=cmd_compare)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except SceneError as err:
+        print(f"beadcol: {err}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

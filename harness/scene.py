@@ -1,0 +1,273 @@
+"""Scene files (TOML): loading, ``--set`` overrides, validation and resolution to SI numbers.
+
+Every error is a :class:`SceneError` whose text is one line naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from reference_solver import params
+from reference_solver.params import Column, Drive
+from reference_solver.response import WINDOWS
+from reference_solver.solver import Run, stability_bound
+
+PAIR_STYLES = ("granular", "gran/hertz/history")
+DEFAULT_GRAVITY = 9.81
+
+# section -> allowed keys; forms of one quantity are listed in ALTERNATIVES
+KEYS = {
+    "column": {
+        "n_beads", "radius", "density", "mu", "alpha", "length", "kappa", "b", "beta",
+        "gravity", "clip_attractive", "length_convention",
+    },
+    "drive": {"kind", "amplitude", "Gamma", "omega", "Omega", "frequency", "phase", "ramp_periods"},
+    "run": {"transient_periods", "periods", "dt"},
+    "measure": {"response", "separation", "trajectory", "window"},
+    "lammps": {"pair_style"},
+}  # fmt: skip
+REQUIRED_SECTIONS = ("column", "drive")
+
+
+class SceneError(ValueError):
+    """Bad scene input; str() is the one-line message for the user."""
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A resolved scene: what every engine takes."""
+
+    column: Column
+    drive: Drive
+    run: Run
+    pair_style: str = "granular"
+    source: str = ""
+
+    def resolved(self) -> dict:
+        """Flat dict of the SI numbers and choices that define the scene (hashed for its id)."""
+        out = {f"column.{k}": v for k, v in asdict(self.column).items()}
+        out.update({f"drive.{k}": v for k, v in asdict(self.drive).items()})
+        out.update({f"run.{k}": v for k, v in asdict(self.run).items()})
+        out["lammps.pair_style"] = self.pair_style
+        return out
+
+    @property
+    def scene_id(self) -> str:
+        """Stable 16-hex-digit hash of the resolved scene."""
+        text = json.dumps(self.resolved(), sort_keys=True, default=repr)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    @property
+    def Omega(self) -> float:
+        """Dimensionless drive frequency omega T."""
+        return self.drive.omega * self.column.time_scale
+
+    @property
+    def Gamma(self) -> float:
+        """Peak drive acceleration over g."""
+        return self.drive.Gamma(self.column.gravity)
+
+
+class _Reader:
+    """Typed access to one section with errors that name file and key."""
+
+    def __init__(self, source: str, section: str, table):
+        self.source, self.section = source, section
+        if not isinstance(table, dict):
+            self.fail("", "must be a table")
+        self.table = table
+        for key in table:
+            if key not in KEYS[section]:
+                self.fail(key, f"unknown key (allowed: {', '.join(sorted(KEYS[section]))})")
+
+    def fail(self, key: str, what: str):
+        name = f"{self.section}.{key}" if key else f"[{self.section}]"
+        raise SceneError(f"{self.source}: {name}: {what}")
+
+    def has(self, key: str) -> bool:
+        return key in self.table
+
+    def one_of(self, keys: tuple[str, ...], required: bool = True) -> str | None:
+        present = [k for k in keys if k in self.table]
+        if len(present) > 1:
+            found = ", ".join(present)
+            self.fail(present[1], f"give only one of {', '.join(keys)} (found {found})")
+        if not present and required:
+            self.fail(keys[0], f"missing: give one of {', '.join(keys)}")
+        return present[0] if present else None
+
+    def number(self, key, default=None, *, positive=False, nonnegative=False, required=True):
+        if key not in self.table:
+            if default is None and required:
+                self.fail(key, "missing")
+            return default
+        value = self.table[key]
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(key, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            self.fail(key, f"must be finite, got {value!r}")
+        if positive and not value > 0:
+            self.fail(key, f"must be positive, got {value!r}")
+        if nonnegative and value < 0:
+            self.fail(key, f"must not be negative, got {value!r}")
+        return value
+
+    def integer(self, key, *, minimum=1):
+        if key not in self.table:
+            self.fail(key, "missing")
+        value = self.table[key]
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(key, f"must be an integer, got {value!r}")
+        if value < minimum:
+            self.fail(key, f"must be at least {minimum}, got {value!r}")
+        return value
+
+    def boolean(self, key, default):
+        value = self.table.get(key, default)
+        if not isinstance(value, bool):
+            self.fail(key, f"must be true or false, got {value!r}")
+        return value
+
+    def choice(self, key, choices, default=None):
+        if key not in self.table and default is None:
+            self.fail(key, f"missing: one of {', '.join(map(repr, choices))}")
+        value = self.table.get(key, default)
+        if value not in choices:
+            self.fail(key, f"must be one of {', '.join(map(repr, choices))}, got {value!r}")
+        return value
+
+
+def parse_override(text: str, source: str = "--set") -> tuple[str, str, object]:
+    """``section.key=value`` -> (section, key, value); value is TOML, a bare word a string."""
+    path, sep, raw = text.partition("=")
+    section, dot, key = path.strip().partition(".")
+    if not sep or not dot or not section or not key:
+        raise SceneError(f"{source}: {text!r}: expected section.key=value")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return section, key.strip(), value
+
+
+def load_scene(path: str | Path, overrides: list[str] = ()) -> Scene:
+    """Read, override and validate a scene file."""
+    source = str(path)
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise SceneError(f"{source}: no such file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise SceneError(f"{source}: not valid TOML: {err}") from None
+    for text in overrides:
+        section, key, value = parse_override(text)
+        table = data.setdefault(section, {})
+        if not isinstance(table, dict):
+            raise SceneError(f"--set {text}: [{section}] is not a table")
+        table[key] = value
+    return scene_from_dict(data, source)
+
+
+def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
+    """Validate a scene given as nested dicts (the parsed TOML)."""
+    for section in data:
+        if section not in KEYS:
+            raise SceneError(f"{source}: [{section}]: unknown section (allowed: {', '.join(KEYS)})")
+    for section in REQUIRED_SECTIONS:
+        if section not in data:
+            raise SceneError(f"{source}: [{section}]: missing section")
+    col = _Reader(source, "column", data["column"])
+    drv = _Reader(source, "drive", data["drive"])
+    run = _Reader(source, "run", data.get("run", {}))
+    mea = _Reader(source, "measure", data.get("measure", {}))
+    lmp = _Reader(source, "lammps", data.get("lammps", {}))
+
+    column = _column(col)
+    drive = _drive(drv, column)
+    xi0 = column.rest_overlaps(drive.kind)[0]
+    if xi0 >= column.radius:
+        col.fail("mu" if col.has("mu") else "kappa", f"too soft: the bottom rest overlap "
+                 f"{xi0:.6g} m is not below the bead radius {column.radius:.6g} m")  # fmt: skip
+    transient = run.number("transient_periods", 20.0, nonnegative=True)
+    periods = run.number("periods", 20.0, positive=True)
+    if drive.ramp_periods > transient:
+        drv.fail("ramp_periods", f"must not exceed run.transient_periods = {transient:g}")
+    dt = run.table.get("dt", "auto")
+    if dt == "auto":
+        dt = None
+    else:
+        dt = run.number("dt", positive=True)
+    measure = Run(
+        transient_periods=transient,
+        periods=periods,
+        dt=dt,
+        window=mea.choice("window", WINDOWS, "hann"),
+        response=mea.boolean("response", True),
+        separation=mea.boolean("separation", True),
+        trajectory=mea.boolean("trajectory", False),
+    )
+    if dt is not None:
+        bound = stability_bound(column, drive)
+        if dt > bound:
+            run.fail("dt", f"{dt:.6g} s is above the stable bound {bound:.6g} s of this scene")
+    if dt is not None and dt >= drive.period:
+        run.fail("dt", f"{dt:.6g} s is not shorter than the drive period {drive.period:.6g} s")
+    pair_style = lmp.choice("pair_style", PAIR_STYLES, "granular")
+    return Scene(column, drive, measure, pair_style, source)
+
+
+def _column(col: _Reader) -> Column:
+    n = col.integer("n_beads")
+    gravity = col.number("gravity", DEFAULT_GRAVITY, positive=True)
+    convention = col.choice("length_convention", params.LENGTH_CONVENTIONS, "paper")
+    clip = col.boolean("clip_attractive", False)
+    density = col.number("density", positive=True)
+    material = [k for k in ("radius", "mu", "alpha") if col.has(k)]
+    continuum = [k for k in ("length", "kappa", "b", "beta") if col.has(k)]
+    if material and continuum:
+        col.fail(continuum[0], f"mixes the material form ({', '.join(material)}) "
+                 f"with the continuum form ({', '.join(continuum)}); give one")  # fmt: skip
+    if continuum:
+        length = col.number("length", positive=True)
+        kappa = col.number("kappa", positive=True)
+        damping = col.one_of(("b", "beta"))
+        value = col.number(damping, nonnegative=True)
+        if damping == "b":
+            value *= kappa * params.time_scale(length, kappa, gravity)
+        beta = value
+        radius = params.radius_from_length(n, length, convention)
+        mu = params.mu_from_kappa(kappa, density)
+        alpha = params.alpha_from_beta(beta, density)
+    else:
+        if not material:
+            col.fail("radius", "missing: give radius, mu, alpha (material form) "
+                     "or length, kappa, b or beta (continuum form)")  # fmt: skip
+        radius = col.number("radius", positive=True)
+        mu = col.number("mu", positive=True)
+        alpha = col.number("alpha", nonnegative=True)
+    return Column(n, radius, density, mu, alpha, gravity, clip, convention)
+
+
+def _drive(drv: _Reader, column: Column) -> Drive:
+    kind = drv.choice("kind", params.DRIVE_KINDS)
+    g = column.gravity
+    which = drv.one_of(("omega", "Omega", "frequency"))
+    value = drv.number(which, positive=True)
+    omega = {"omega": value, "Omega": value / column.time_scale, "frequency": 2 * math.pi * value}
+    omega = omega[which]
+    which = drv.one_of(("amplitude", "Gamma"))
+    value = drv.number(which, positive=True)
+    amplitude = value if which == "amplitude" else value * g / omega**2
+    if amplitude >= column.radius:
+        drv.fail(which, f"the amplitude {amplitude:.6g} m is not below the bead radius "
+                 f"{column.radius:.6g} m")  # fmt: skip
+    phase = drv.number("phase", 0.0)
+    ramp = drv.number("ramp_periods", 0.0, nonnegative=True)
+    return Drive(kind, amplitude, omega, phase, ramp)

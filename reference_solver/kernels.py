@@ -1,0 +1,166 @@
+"""numba kernels of the column: one velocity-Verlet sweep per step, in LAMMPS' order.
+
+State: displacements ``u[j]`` from the rest state (u[0] the driver) and the half-step
+velocities ``v[j]`` (m/s). Forces are per unit mass. Contact k joins beads k and k+1 with
+overlap ``xi_k = xi_rest_k + u_k - u_{k+1}``.
+
+One sweep at step n (time t_n) does, bead by bead from the bottom: the contact force from
+``u^n`` and the half-step velocity, the second half kick of step n, the first half kick of
+step n+1 and the drift to ``u^{n+1}``. This is LAMMPS' ``fix nve`` sequence (half kick, drift,
+force, half kick) with the force loop fused into the integration loop, so each bead is read
+and written once per step.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .config import NJIT
+from .response import accumulate, window_start
+
+OK, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
+
+
+@njit(**NJIT)
+def sweep_elastic(u, v, xi_rest, k0, k, g, h, kick, u0):
+    """Undamped sweep; k0, k: Hertz prefactors per mass (m^-0.5 s^-2) of contact 0 and the rest.
+
+    kick is the second half kick of the previous step (0 at the very first step).
+    Returns the top contact's overlap at t_n (m).
+    """
+    n = u.size - 1
+    h2 = 0.5 * h
+    xi = xi_rest[0] + (u0 - u[1])
+    xp = xi if xi > 0.0 else 0.0
+    f_below = k0 * xp * math.sqrt(xp)
+    for j in range(1, n):
+        xi = xi_rest[j] + (u[j] - u[j + 1])
+        xp = xi if xi > 0.0 else 0.0
+        f = k * xp * math.sqrt(xp)
+        a = f_below - f - g
+        w = v[j] + kick * a
+        w = w + h2 * a
+        v[j] = w
+        u[j] = u[j] + h * w
+        f_below = f
+    a = f_below - g
+    w = v[n] + kick * a
+    w = w + h2 * a
+    v[n] = w
+    u[n] = u[n] + h * w
+    return xi
+
+
+@njit(**NJIT)
+def sweep_damped(u, v, xi_rest, k0, k, d0, d, floor, g, h, kick, u0, v0):
+    """Viscoelastic sweep; d0, d: damping prefactors per mass (m^-0.5 s^-1).
+
+    floor is 0 to clip attractive forces, -inf for the unclipped law.
+    """
+    n = u.size - 1
+    h2 = 0.5 * h
+    xi = xi_rest[0] + (u0 - u[1])
+    xp = xi if xi > 0.0 else 0.0
+    f_below = math.sqrt(xp) * (k0 * xp + d0 * (v0 - v[1]))
+    f_below = f_below if f_below > floor else floor
+    for j in range(1, n):
+        xi = xi_rest[j] + (u[j] - u[j + 1])
+        xp = xi if xi > 0.0 else 0.0
+        f = math.sqrt(xp) * (k * xp + d * (v[j] - v[j + 1]))
+        f = f if f > floor else floor
+        a = f_below - f - g
+        w = v[j] + kick * a
+        w = w + h2 * a
+        v[j] = w
+        u[j] = u[j] + h * w
+        f_below = f
+    a = f_below - g
+    w = v[n] + kick * a
+    w = w + h2 * a
+    v[n] = w
+    u[n] = u[n] + h * w
+    return xi
+
+
+@njit(**NJIT)
+def health(u, v, xi_rest, u0, xi_limit, v_limit):
+    """Status of the state: OK, NON_FINITE, OVERLAP (an overlap beyond xi_limit) or RUNAWAY."""
+    n = u.size - 1
+    worst_xi = xi_rest[0] + (u0 - u[1])
+    worst_v = 0.0
+    total = u0
+    for j in range(1, n + 1):
+        total += u[j] + v[j]
+        if j < n:
+            xi = xi_rest[j] + (u[j] - u[j + 1])
+            worst_xi = max(worst_xi, xi)
+        worst_v = max(worst_v, abs(v[j]))
+    if not math.isfinite(total):
+        return NON_FINITE
+    if worst_xi > xi_limit:
+        return OVERLAP
+    if worst_v > v_limit:
+        return RUNAWAY
+    return OK
+
+
+@njit(**NJIT)
+def drive_at(t, amplitude, omega, phase, t_ramp):
+    """Driver displacement (m), velocity (m/s) and cos, sin of the drive phase at time t (s).
+
+    A smooth ramp r(t) = s^3 (10 - 15 s + 6 s^2), s = t / t_ramp, multiplies the amplitude
+    while t < t_ramp.
+    """
+    theta = omega * t + phase
+    c = math.cos(theta)
+    s = math.sin(theta)
+    if t < t_ramp:
+        x = t / t_ramp
+        r = x * x * x * (10.0 + x * (6.0 * x - 15.0))
+        dr = 30.0 * x * x * (1.0 - x) * (1.0 - x) / t_ramp
+        return amplitude * r * c, amplitude * (dr * c - r * omega * s), c, s
+    return amplitude * c, -amplitude * omega * s, c, s
+
+
+@njit(**NJIT)
+def advance(
+    u, v, xi_rest, k0, k, d0, d, floor, damped, g, h,
+    n_begin, n_end, first,
+    amplitude, omega, phase, t_ramp,
+    measure_response, n_win0, n_win1, hann, acc, win,
+    measure_separation, n_sep0, separation,
+    trajectory, check_every, xi_limit, v_limit,
+):  # fmt: skip
+    """Run sweeps n_begin..n_end-1; return (status, step reached).
+
+    Samples the top bead at t_n before the sweep moves it: the response over steps
+    n_win0..n_win1, the first time the top contact is open at or after step n_sep0
+    (``separation[0]``, left as is when already set), and z(t_n) into trajectory[n] when
+    trajectory is not empty. acc and win carry the response over calls.
+    """
+    top = u.size - 1
+    n_win = n_win1 - n_win0
+    for n in range(n_begin, n_end):
+        t = n * h
+        u0, v0, c, s = drive_at(t, amplitude, omega, phase, t_ramp)
+        z = u[top]
+        if trajectory.size > 0:
+            trajectory[n] = z
+        if measure_response and n >= n_win0 and n <= n_win1:
+            if hann and n == n_win0:
+                window_start(win, 0, n_win)
+            accumulate(acc, win, n - n_win0, n_win, hann, z, c, s)
+        kick = 0.0 if (first and n == n_begin) else 0.5 * h
+        if damped:
+            xi_top = sweep_damped(u, v, xi_rest, k0, k, d0, d, floor, g, h, kick, u0, v0)
+        else:
+            xi_top = sweep_elastic(u, v, xi_rest, k0, k, g, h, kick, u0)
+        if measure_separation and n >= n_sep0 and xi_top <= 0.0 and separation[0] < 0.0:
+            separation[0] = t
+        if (n + 1) % check_every == 0:
+            status = health(u, v, xi_rest, u0, xi_limit, v_limit)
+            if status != OK:
+                return status, n
+    return health(u, v, xi_rest, u0, xi_limit, v_limit), n_end

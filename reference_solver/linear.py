@@ -1,0 +1,168 @@
+"""Exact discrete linear response of a finite bead column about its rest state (SI units)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from scipy.linalg import eigvalsh_tridiagonal, solve_banded
+
+from .params import Column
+
+# Rescale the running product when its magnitude leaves [_TINY, _HUGE].
+_HUGE = 1e200
+_TINY = 1e-200
+# Relative size given to an exactly vanishing continued-fraction denominator.
+_DEN_EPS = 1e-30
+
+
+@njit(cache=True)
+def _top_response_kernel(s, d, m, omega, mant, log_scale):  # pragma: no cover - compiled
+    """Backward continued fraction r_j = U_j / U_{j-1}; H = prod r_j = mant * exp(log_scale)."""
+    n = s.size
+    for i in range(omega.size):
+        w = omega[i]
+        mw2 = m * w * w
+        r = 0.0 + 0.0j  # r_{N+1}, multiplied by K_N = 0
+        kj = 0.0 + 0.0j  # K_N = 0
+        p = 1.0 + 0.0j
+        lg = 0.0
+        for j in range(n, 0, -1):
+            km = complex(s[j - 1], w * d[j - 1])  # K_{j-1}
+            den = km - mw2 + kj * (1.0 - r)
+            if den == 0.0:
+                # Exact node of the top sub-column: perturb so that r_j r_{j-1} stays finite.
+                den = complex(_DEN_EPS * (abs(km) + mw2), 0.0)
+            r = km / den
+            p *= r
+            a = abs(p.real) + abs(p.imag)
+            if (a > _HUGE or a < _TINY) and a > 0.0 and a < math.inf:
+                p /= a
+                lg += math.log(a)
+            kj = km
+        mant[i] = p
+        log_scale[i] = lg
+
+
+def _complex_stiffness(column: Column, drive_kind: str, omega: float) -> np.ndarray:
+    """Complex contact stiffness K_k = s_k + i omega d_k (N/m), k = 0..N-1."""
+    s, d = column.rest_stiffness(drive_kind)
+    return s + 1j * omega * d
+
+
+def top_response(column: Column, drive_kind: str, omega, log: bool = False):
+    """Linear transfer function of the top bead, H(omega) = U_N / U_0.
+
+    Parameters
+    ----------
+    column : Column
+        The bead column (N free beads).
+    drive_kind : {"bead", "wall"}
+        Driver type; sets the prefactor of contact 0.
+    omega : float or array_like
+        Angular drive frequencies (rad/s), any shape.
+    log : bool, optional
+        Return log H = ln|H| + i arg(H) instead of H (robust to over/underflow of |H|).
+
+    Returns
+    -------
+    complex or ndarray of complex
+        H (dimensionless) for time dependence exp(+i omega t), same shape as ``omega``.
+        The reciprocal response is ``1/abs(H)``, the top bead's phase lag ``angle(H)``.
+
+    Notes
+    -----
+    O(N) per frequency via the backward continued fraction
+    ``r_j = K_{j-1} / (K_{j-1} - m omega^2 + K_j (1 - r_{j+1}))`` with ``K_N = 0``,
+    the product accumulated with rescaling. Undamped and exactly at an eigenfrequency
+    the result is inf (or nan), as it must be.
+    """
+    s, d = column.rest_stiffness(drive_kind)
+    w = np.asarray(omega, dtype=float)
+    flat = np.ascontiguousarray(w.ravel())
+    mant = np.empty(flat.size, dtype=complex)
+    lg = np.empty(flat.size, dtype=float)
+    _top_response_kernel(
+        np.ascontiguousarray(s, dtype=float),
+        np.ascontiguousarray(d, dtype=float),
+        float(column.mass),
+        flat,
+        mant,
+        lg,
+    )
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        if log:
+            out = np.log(mant) + lg
+        else:
+            out = np.where(lg == 0.0, mant, np.exp(np.log(mant) + lg))
+    out = out.reshape(w.shape)
+    return complex(out) if out.ndim == 0 else out
+
+
+def bead_amplitudes(column: Column, drive_kind: str, omega: float) -> np.ndarray:
+    """Complex amplitudes U_0..U_N (U_0 = 1) of all beads at one angular frequency (rad/s).
+
+    Solves the tridiagonal system ``(K_{j-1} + K_j - m omega^2) U_j - K_{j-1} U_{j-1}
+    - K_j U_{j+1} = 0`` (j = 1..N, ``K_N = 0``) with ``scipy.linalg.solve_banded``.
+
+    Returns
+    -------
+    ndarray of complex, shape (N + 1,)
+        Displacement amplitudes relative to the driver's, for time dependence exp(+i omega t).
+    """
+    n = column.n_beads
+    k = _complex_stiffness(column, drive_kind, float(omega))
+    k_above = np.append(k[1:], 0.0)  # K_j for j = 1..N
+    ab = np.zeros((3, n), dtype=complex)
+    ab[0, 1:] = -k[1:]
+    ab[1] = k + k_above - column.mass * float(omega) ** 2
+    ab[2, :-1] = -k[1:]
+    rhs = np.zeros(n, dtype=complex)
+    rhs[0] = k[0]
+    u = solve_banded((1, 1), ab, rhs)
+    return np.concatenate(([1.0 + 0.0j], u))
+
+
+def _dynamical_matrix(column: Column, drive_kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonal and off-diagonal (1/s^2) of M^{-1} K with the driver held fixed."""
+    s, _ = column.rest_stiffness(drive_kind)
+    m = column.mass
+    diag = (s + np.append(s[1:], 0.0)) / m
+    off = -s[1:] / m
+    return diag, off
+
+
+def eigenfrequencies(column: Column, drive_kind: str, n: int | None = None) -> np.ndarray:
+    """Undamped angular eigenfrequencies (rad/s) of the column with the driver fixed.
+
+    Parameters
+    ----------
+    column : Column
+        The bead column.
+    drive_kind : {"bead", "wall"}
+        Driver type; sets the prefactor of contact 0.
+    n : int, optional
+        Return only the lowest ``n`` (all N if None).
+
+    Returns
+    -------
+    ndarray, ascending.
+    """
+    diag, off = _dynamical_matrix(column, drive_kind)
+    if n is None:
+        lam = eigvalsh_tridiagonal(diag, off)
+    else:
+        n = min(int(n), column.n_beads)
+        if n <= 0:
+            return np.empty(0)
+        lam = eigvalsh_tridiagonal(diag, off, select="i", select_range=(0, n - 1))
+    return np.sqrt(np.clip(lam, 0.0, None))
+
+
+def highest_eigenfrequency(column: Column, drive_kind: str) -> float:
+    """Largest undamped angular eigenfrequency (rad/s), for the time-step bound."""
+    diag, off = _dynamical_matrix(column, drive_kind)
+    top = column.n_beads - 1
+    lam = eigvalsh_tridiagonal(diag, off, select="i", select_range=(top, top))
+    return math.sqrt(max(float(lam[0]), 0.0))

@@ -1,0 +1,221 @@
+"""The native nonlinear column solver: time step, run set-up, result (the main model)."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import kernels
+from .linear import highest_eigenfrequency
+from .params import Column, Drive
+from .response import WINDOWS, new_accumulator, summarize
+
+HERTZ_TIME = 2.8682657  # t_c = HERTZ_TIME (m_eff^2 / (R_eff E_eff^2 v))^(1/5)
+STEP_FRACTION = 0.1  # automatic dt as a fraction of the stability bound
+STEPS_PER_CONTACT = 100  # automatic dt at most t_c / 100 at the largest impact speed
+CHECK_EVERY = 16  # steps between health checks of the state
+CHUNK_BEAD_STEPS = 20_000_000  # work per kernel call (progress and interrupt granularity)
+
+
+class UnstableStep(ValueError):
+    """A fixed time step above the stability bound."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """What to integrate and measure.
+
+    transient_periods: drive periods discarded first; periods: drive periods measured;
+    dt: time step (s) or None for the automatic one; window: "hann" or "rectangular";
+    response, separation, trajectory: what to measure (trajectory: z(t) of the top bead).
+    """
+
+    transient_periods: float = 20.0
+    periods: float = 20.0
+    dt: float | None = None
+    window: str = "hann"
+    response: bool = True
+    separation: bool = True
+    trajectory: bool = False
+
+    def __post_init__(self):
+        if self.window not in WINDOWS:
+            raise ValueError(f"window must be one of {WINDOWS}")
+
+
+@dataclass
+class Result:
+    """Outcome of a native run; reciprocal_response is A0 / A_N (the paper's R^-1)."""
+
+    status: str = "ok"
+    message: str = ""
+    dt: float = math.nan
+    dt_bound: float = math.nan
+    steps: int = 0
+    reciprocal_response: float = math.nan
+    response_phase: float = math.nan
+    response_spread: float = math.nan
+    separated: bool = False
+    separation_time: float = math.nan
+    wall_time_s: float = 0.0
+    trajectory: np.ndarray | None = field(default=None, repr=False)
+
+
+def impact_speed(drive: Drive, gravity: float) -> float:
+    """Largest relative impact speed (m/s) the drive can produce, A0 w (2 + pi Gamma)."""
+    return drive.amplitude * drive.omega * (2.0 + math.pi * drive.Gamma(gravity))
+
+
+def contact_time(column: Column, drive_kind: str, speed: float) -> float:
+    """Shortest Hertz contact time (s) of the column's contacts at impact speed (m/s)."""
+    c = column.contact_prefactors(drive_kind)
+    m = column.mass
+    times = []
+    for prefactor, m_eff in ((c[-1], 0.5 * m), (c[0], m if drive_kind == "wall" else 0.5 * m)):
+        e_root_r = 0.75 * prefactor * column.mu  # E_eff sqrt(R_eff)
+        times.append(HERTZ_TIME * (m_eff**2 / (e_root_r**2 * speed)) ** 0.2)
+    return min(times)
+
+
+def stability_bound(column: Column, drive: Drive) -> float:
+    """Largest stable velocity-Verlet step (s), with the stiffening the drive can cause.
+
+    The linearised column has stiffness-proportional damping, so its highest mode
+    (omega_max) has damping ratio zeta = alpha omega_max / (3 mu); the scheme (damping
+    from half-step velocities) is stable for omega_max dt < 2 (sqrt(1 + zeta^2) - zeta).
+    omega_max is raised by the overlap the drive can add at the bottom contact:
+    stiffness grows as sqrt(xi), so omega as xi^(1/4).
+    """
+    xi0 = column.rest_overlaps(drive.kind)[0]
+    stiffening = ((xi0 + 4.0 * drive.amplitude) / xi0) ** 0.25
+    w_max = highest_eigenfrequency(column, drive.kind) * stiffening
+    zeta = column.alpha * w_max / (3.0 * column.mu)
+    return 2.0 * (math.sqrt(1.0 + zeta * zeta) - zeta) / w_max
+
+
+def time_step(column: Column, drive: Drive, run: Run) -> tuple[float, float, int]:
+    """(dt, stability bound, steps per period); the automatic dt divides the period evenly."""
+    bound = stability_bound(column, drive)
+    if run.dt is not None:
+        if not run.dt <= bound:
+            raise UnstableStep(
+                f"dt = {run.dt:.6g} s is above the stable bound {bound:.6g} s for this scene"
+            )
+        return run.dt, bound, 0
+    v = impact_speed(drive, column.gravity)
+    dt_max = STEP_FRACTION * bound
+    if v > 0:
+        dt_max = min(dt_max, contact_time(column, drive.kind, v) / STEPS_PER_CONTACT)
+    per_period = 2 * math.ceil(drive.period / dt_max / 2)
+    return drive.period / per_period, bound, per_period
+
+
+class ColumnState:
+    """Displacements u (u[0] the driver) and half-step velocities v (m/s) of a column.
+
+    Starts from the rest state shifted to the driver's t = 0 position. Tests may set u and v
+    (before the first advance) and v_limit, the bead speed (m/s) taken as a runaway.
+    """
+
+    def __init__(self, column: Column, drive: Drive, dt: float):
+        self.column, self.drive, self.dt = column, drive, dt
+        n = column.n_beads
+        m = column.mass
+        c = column.contact_prefactors(drive.kind)
+        self.xi_rest = column.rest_overlaps(drive.kind)
+        self.k0, self.k = c[0] * column.mu / m, c[-1] * column.mu / m
+        self.d0, self.d = c[0] * column.alpha / m, c[-1] * column.alpha / m
+        self.damped = column.alpha > 0.0
+        self.floor = 0.0 if column.clip_attractive else -math.inf
+        self.t_ramp = drive.ramp_periods * drive.period
+        u0, _, _, _ = kernels.drive_at(0.0, drive.amplitude, drive.omega, drive.phase, self.t_ramp)
+        self.u = np.full(n + 1, u0)
+        self.v = np.zeros(n + 1)
+        self.step = 0
+        self.v_limit = 1e3 * (
+            drive.amplitude * drive.omega * (1.0 + drive.Gamma(column.gravity))
+            + math.sqrt(column.gravity * column.length)
+        )
+
+    def advance(self, n_steps, *, window=(0, 0, True), acc=None, win=None, sep0=-1,
+                separation=None, trajectory=None):  # fmt: skip
+        """Integrate n_steps sweeps; returns (status, step reached). See kernels.advance."""
+        dr = self.drive
+        acc = new_accumulator() if acc is None else acc
+        sep = np.array([-1.0]) if separation is None else separation
+        traj = np.empty(0) if trajectory is None else trajectory
+        status, n = kernels.advance(
+            self.u, self.v, self.xi_rest, self.k0, self.k, self.d0, self.d, self.floor,
+            self.damped, self.column.gravity, self.dt,
+            self.step, self.step + n_steps, self.step == 0,
+            dr.amplitude, dr.omega, dr.phase, self.t_ramp,
+            window[1] > window[0], window[0], window[1], window[2], acc,
+            np.zeros(4) if win is None else win,
+            sep0 >= 0, sep0, sep, traj, CHECK_EVERY, self.column.radius, self.v_limit,
+        )  # fmt: skip
+        self.step = n if status != kernels.OK else self.step + n_steps
+        return status, n
+
+
+FAILURES = {
+    kernels.NON_FINITE: "the state became non-finite (NaN or inf)",
+    kernels.OVERLAP: "an overlap exceeded the bead radius (outside the contact law's range)",
+    kernels.RUNAWAY: "runaway: a bead's speed exceeded {v_limit:.3g} m/s",
+}
+
+
+def simulate(column: Column, drive: Drive, run: Run, progress: bool = False) -> Result:
+    """Integrate the column from its rest state and measure what ``run`` asks for.
+
+    Raises UnstableStep for a fixed dt above the stability bound; numerical trouble during
+    the run gives a Result with status "failed" and the reason.
+    """
+    start = time.perf_counter()
+    dt, bound, per_period = time_step(column, drive, run)
+    steps_per_period = per_period or drive.period / dt
+    n_trans = int(round(run.transient_periods * steps_per_period))
+    n_win = 2 * max(1, int(round(run.periods * steps_per_period / 2)))
+    n_end = n_trans + n_win
+    state = ColumnState(column, drive, dt)
+    acc, win, sep = new_accumulator(), np.zeros(4), np.array([-1.0])
+    traj = np.empty(n_end + 1) if run.trajectory else None
+    window = (n_trans, n_end, run.window == "hann") if run.response else (0, 0, True)
+    chunk = max(1, CHUNK_BEAD_STEPS // (column.n_beads + 1))
+    bar = None
+    if progress and (n_end + 1) * column.n_beads > 20 * CHUNK_BEAD_STEPS:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_end + 1, unit="step", unit_scale=True, leave=False)
+    result = Result(dt=dt, dt_bound=bound, steps=n_end)
+    try:
+        while state.step < n_end + 1:
+            todo = min(chunk, n_end + 1 - state.step)
+            status, n = state.advance(
+                todo, window=window, acc=acc, win=win,
+                sep0=n_trans if run.separation else -1, separation=sep, trajectory=traj,
+            )  # fmt: skip
+            if bar is not None:
+                bar.update(todo)
+            if status != kernels.OK:
+                reason = FAILURES[status].format(v_limit=state.v_limit)
+                result.status = "failed"
+                result.message = f"{reason} at t = {n * dt:.6g} s (step {n}, dt = {dt:.6g} s)"
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+    if result.status == "ok":
+        if run.response:
+            rr, phase, spread = summarize(acc, drive.amplitude)
+            result.reciprocal_response, result.response_phase = rr, phase
+            result.response_spread = spread
+        if run.separation:
+            result.separated = bool(sep[0] >= 0.0)
+            result.separation_time = float(sep[0]) if sep[0] >= 0.0 else math.nan
+        if traj is not None:
+            result.trajectory = traj + column.rest_heights(drive.kind)[-1]
+    result.wall_time_s = time.perf_counter() - start
+    return result
