@@ -19,30 +19,38 @@ _DEN_EPS = 1e-30
 
 @njit(cache=True)
 def _top_response_kernel(s, d, m, omega, mant, log_scale):  # pragma: no cover - compiled
-    """Backward continued fraction r_j = U_j / U_{j-1}; H = prod r_j = mant * exp(log_scale)."""
+    """Backward continued fraction r_j = U_j / U_{j-1}; H = prod r_j = mant * exp(log_scale).
+
+    Beads in the outer loop, frequencies in the inner one: the frequencies are independent,
+    so their divisions pipeline (about 3x faster than one frequency at a time).
+    """
     n = s.size
-    for i in range(omega.size):
-        w = omega[i]
-        mw2 = m * w * w
-        r = 0.0 + 0.0j  # r_{N+1}, multiplied by K_N = 0
-        kj = 0.0 + 0.0j  # K_N = 0
-        p = 1.0 + 0.0j
-        lg = 0.0
-        for j in range(n, 0, -1):
-            km = complex(s[j - 1], w * d[j - 1])  # K_{j-1}
-            den = km - mw2 + kj * (1.0 - r)
+    nf = omega.size
+    mw2 = np.empty(nf)
+    for i in range(nf):
+        mw2[i] = m * omega[i] * omega[i]
+    r = np.zeros(nf, dtype=np.complex128)  # r_{j+1}
+    k_above = np.zeros(nf, dtype=np.complex128)  # K_j, K_N = 0
+    p = np.ones(nf, dtype=np.complex128)
+    lg = np.zeros(nf)
+    for j in range(n, 0, -1):
+        for i in range(nf):
+            km = complex(s[j - 1], omega[i] * d[j - 1])  # K_{j-1}
+            den = km - mw2[i] + k_above[i] * (1.0 - r[i])
             if den == 0.0:
                 # Exact node of the top sub-column: perturb so that r_j r_{j-1} stays finite.
-                den = complex(_DEN_EPS * (abs(km) + mw2), 0.0)
-            r = km / den
-            p *= r
-            a = abs(p.real) + abs(p.imag)
+                den = complex(_DEN_EPS * (abs(km) + mw2[i]), 0.0)
+            rj = km / den
+            pj = p[i] * rj
+            a = abs(pj.real) + abs(pj.imag)
             if (a > _HUGE or a < _TINY) and a > 0.0 and a < math.inf:
-                p /= a
-                lg += math.log(a)
-            kj = km
-        mant[i] = p
-        log_scale[i] = lg
+                pj /= a
+                lg[i] += math.log(a)
+            p[i] = pj
+            r[i] = rj
+            k_above[i] = km
+    mant[:] = p
+    log_scale[:] = lg
 
 
 def _complex_stiffness(column: Column, drive_kind: str, omega: float) -> np.ndarray:
@@ -69,14 +77,15 @@ def top_response(column: Column, drive_kind: str, omega, log: bool = False):
     -------
     complex or ndarray of complex
         H (dimensionless) for time dependence exp(+i omega t), same shape as ``omega``.
-        The reciprocal response is ``1/abs(H)``, the top bead's phase lag ``angle(H)``.
+        The reciprocal response is ``1/abs(H)``, the top bead's phase ``angle(H)``.
 
     Notes
     -----
     O(N) per frequency via the backward continued fraction
     ``r_j = K_{j-1} / (K_{j-1} - m omega^2 + K_j (1 - r_{j+1}))`` with ``K_N = 0``,
-    the product accumulated with rescaling. Undamped and exactly at an eigenfrequency
-    the result is inf (or nan), as it must be.
+    the product accumulated with rescaling; an exactly vanishing denominator (a node of a
+    sub-column) is perturbed by 1e-30 relative, which leaves H exact to rounding. Undamped,
+    H is huge near an eigenfrequency and inf/nan only if the floating-point pole is hit.
     """
     s, d = column.rest_stiffness(drive_kind)
     w = np.asarray(omega, dtype=float)

@@ -1,0 +1,27 @@
+# Two entry points: `make validate` (the main job) and `make test` (the suite).
+# Each creates the virtual environment .venv and installs the project on first use.
+VENV ?= .venv
+PYTHON ?= python3
+BIN = $(VENV)/bin
+
+.PHONY: setup validate test bench lint
+
+$(BIN)/beadcol: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@
+
+setup: $(BIN)/beadcol
+
+validate: setup
+	$(BIN)/beadcol compare scenes/paper.toml --out results/paper
+
+test: setup
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/python -m pytest -q
+
+bench: setup
+	$(BIN)/python benchmarks/bench_native.py
+	$(BIN)/python benchmarks/bench_linear.py
