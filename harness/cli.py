@@ -16,12 +16,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_INPUT, f"beadcol: {message}\n")
 
 
-def _run_engines(scene, engines, progress=True):
+def _run_engines(scene, engines, workdir, progress=True):
     from .engines import run_engine
 
     rows, trajectories = [], {}
     for name in engines:
-        row, traj = run_engine(name, scene, progress)
+        row, traj = run_engine(name, scene, workdir, progress)
         rows.append(row)
         if traj is not None:
             trajectories[name] = (traj, row["dt"])
@@ -39,8 +39,8 @@ def cmd_run(args) -> int:
         if name not in ENGINES:
             raise SceneError(f"--engine: unknown engine {name!r} (known: {', '.join(ENGINES)})")
     scene = load_scene(args.scene, args.set)
-    rows, trajectories = _run_engines(scene, args.engine or ["native"])
     out = Path(args.out or f"{Path(args.scene).stem}_results.csv")
+    rows, trajectories = _run_engines(scene, args.engine or ["native"], out.parent)
     write_table(out, rows_frame(rows))
     for name, (z, dt) in trajectories.items():
         write_trajectory(out.with_name(f"{out.stem}_trajectory_{name}.csv"), z, dt)
@@ -54,21 +54,35 @@ def cmd_compare(args) -> int:
     from .results import rows_frame, write_table, write_trajectory
 
     scene = load_scene(args.scene, args.set)
-    rows, trajectories = _run_engines(scene, list(ENGINES))
     out = Path(args.out or f"{Path(args.scene).stem}_compare")
     out.mkdir(parents=True, exist_ok=True)
+    rows, trajectories = _run_engines(scene, list(ENGINES), out)
     write_table(out / "results.csv", rows_frame(rows))
-    table = agreement(rows)
+    table = agreement(rows, {k: z for k, (z, _) in trajectories.items()}, scene.drive.amplitude)
     write_table(out / "agreement.csv", table)
     for name, (z, dt) in trajectories.items():
         write_trajectory(out / f"trajectory_{name}.csv", z, dt)
     response_figure(scene, rows, out / "response.png")
     if len(table):
         cols = ["engine_a", "engine_b", "relative_difference", "phase_difference_rad",
-                "window_spread", "difference_from"]  # fmt: skip
+                "trajectory_max_difference_over_A0", "difference_from"]  # fmt: skip
         print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.3g}"))
     print(f"wrote {out}/results.csv, agreement.csv, response.png")
     return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
+
+
+def cmd_info(args) -> int:
+    from .lammps_engine import LammpsUnavailable, lammps_info
+
+    try:
+        info = lammps_info()
+    except LammpsUnavailable as err:
+        print(f"beadcol: {err}", file=sys.stderr)
+        return EXIT_CHECK
+    print(f"LAMMPS {info['version']}")
+    for style, ok in info["styles"].items():
+        print(f"  {style:24} {'yes' if ok else 'MISSING'}")
+    return EXIT_OK if all(info["styles"].values()) else EXIT_CHECK
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -76,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("run", help="run one scene on one or more engines")
     p.add_argument("scene")
-    p.add_argument("--engine", action="append", default=[], help="native, linear, bessel")
+    p.add_argument("--engine", action="append", default=[], help="native, lammps, linear, bessel")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     p.add_argument("--out", help="result CSV (default SCENE_results.csv)")
     p.set_defaults(func=cmd_run)
@@ -85,6 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     p.add_argument("--out", help="output folder (default SCENE_compare)")
     p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("info", help="LAMMPS version and the GRANULAR styles the harness needs")
+    p.set_defaults(func=cmd_info)
     return parser
 
 

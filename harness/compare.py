@@ -10,25 +10,37 @@ import pandas as pd
 
 # What the difference between two engines measures.
 SOURCES = {
+    frozenset(("native", "lammps")): "the two codes (same model, dt and window)",
+    frozenset(("lammps", "linear")): "finite amplitude, time step, window",
+    frozenset(("lammps", "bessel")): "all of the above",
     frozenset(("native", "linear")): "finite amplitude, time step, window",
     frozenset(("linear", "bessel")): "finite N (discrete vs continuum)",
     frozenset(("native", "bessel")): "all of the above",
 }
 
 
-def agreement(rows: list[dict]) -> pd.DataFrame:
-    """One row per pair of successful engines: response and phase differences, wall times."""
+def agreement(rows: list[dict], trajectories: dict | None = None, amplitude: float = 1.0):
+    """One row per pair of successful engines: response and phase differences, wall times.
+
+    Where both engines recorded the top bead's z(t), the largest difference over A0 too.
+    """
+    trajectories = trajectories or {}
     ok = [r for r in rows if r["status"] == "ok" and math.isfinite(r["reciprocal_response"])]
     out = []
     for a, b in itertools.combinations(ok, 2):
         ra, rb = a["reciprocal_response"], b["reciprocal_response"]
         dphase = (a["response_phase"] - b["response_phase"] + math.pi) % (2 * math.pi) - math.pi
         spread = np.nanmax([a["response_spread"], b["response_spread"]])
+        za, zb = trajectories.get(a["engine"]), trajectories.get(b["engine"])
+        traj = math.nan
+        if za is not None and zb is not None and za.shape == zb.shape:
+            traj = float(np.max(np.abs(za - zb))) / amplitude
         out.append({
             "scene_id": a["scene_id"], "engine_a": a["engine"], "engine_b": b["engine"],
             "reciprocal_response_a": ra, "reciprocal_response_b": rb,
             "relative_difference": (ra - rb) / rb, "phase_difference_rad": dphase,
-            "window_spread": spread, "difference_from": SOURCES.get(
+            "window_spread": spread, "trajectory_max_difference_over_A0": traj,
+            "difference_from": SOURCES.get(
                 frozenset((a["engine"], b["engine"])), ""),
             "wall_time_a_s": a["wall_time_s"], "wall_time_b_s": b["wall_time_s"],
         })  # fmt: skip

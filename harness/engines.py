@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -39,7 +40,9 @@ def base_row(scene: Scene, engine: str) -> dict:
     }  # fmt: skip
 
 
-def run_native(scene: Scene, progress: bool = False) -> tuple[dict, np.ndarray | None]:
+def run_native(
+    scene: Scene, workdir: Path, progress: bool = False
+) -> tuple[dict, np.ndarray | None]:
     """The numba time-domain solver."""
     row = base_row(scene, "native")
     res = simulate(scene.column, scene.drive, scene.run, progress=progress)
@@ -57,7 +60,7 @@ def _linear_criterion(row: dict) -> dict:
     return row
 
 
-def run_linear(scene: Scene, progress: bool = False) -> tuple[dict, None]:
+def run_linear(scene: Scene, workdir: Path, progress: bool = False) -> tuple[dict, None]:
     """Discrete linear response of the finite column (exact for vanishing amplitude)."""
     row = base_row(scene, "linear")
     start = time.perf_counter()
@@ -67,7 +70,7 @@ def run_linear(scene: Scene, progress: bool = False) -> tuple[dict, None]:
     return _linear_criterion(row), None
 
 
-def run_bessel(scene: Scene, progress: bool = False) -> tuple[dict, None]:
+def run_bessel(scene: Scene, workdir: Path, progress: bool = False) -> tuple[dict, None]:
     """Continuum (Bessel) theory at the scene's Omega and b."""
     row = base_row(scene, "bessel")
     start = time.perf_counter()
@@ -77,14 +80,27 @@ def run_bessel(scene: Scene, progress: bool = False) -> tuple[dict, None]:
     return _linear_criterion(row), None
 
 
-Engine = Callable[[Scene, bool], tuple[dict, "np.ndarray | None"]]
-ENGINES: dict[str, Engine] = {"native": run_native, "linear": run_linear, "bessel": run_bessel}
+def run_lammps(scene: Scene, workdir: Path, progress: bool = False):
+    """LAMMPS (GRANULAR package) through its Python module; deck and log kept in workdir."""
+    from .lammps_engine import run_lammps as run
+
+    return run(scene, workdir, progress)
 
 
-def run_engine(name: str, scene: Scene, progress: bool = False) -> tuple[dict, np.ndarray | None]:
+# An engine takes a resolved scene, a folder for its files and a progress flag, and returns
+# a result row and the top bead's z(t) (m, at t = n dt) when the scene asks for it.
+Engine = Callable[[Scene, Path, bool], tuple[dict, "np.ndarray | None"]]
+ENGINES: dict[str, Engine] = {
+    "native": run_native, "lammps": run_lammps, "linear": run_linear, "bessel": run_bessel,
+}  # fmt: skip
+
+
+def run_engine(
+    name: str, scene: Scene, workdir: Path | None = None, progress: bool = False
+) -> tuple[dict, np.ndarray | None]:
     """Run one engine; an unexpected exception becomes a failed row, never a missing one."""
     try:
-        return ENGINES[name](scene, progress)
+        return ENGINES[name](scene, Path(workdir or "."), progress)
     except Exception as err:  # noqa: BLE001 - every failure must become a row
         row = base_row(scene, name)
         row["status"], row["message"] = "failed", f"{type(err).__name__}: {err}"

@@ -24,6 +24,21 @@ OK, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
 
 
 @njit(**NJIT)
+def elastic_force(xi, k):
+    """Hertz force per mass k xi^1.5 (m/s^2) at overlap xi (m); 0 when the contact is open."""
+    xp = xi if xi > 0.0 else 0.0
+    return k * xp * math.sqrt(xp)
+
+
+@njit(**NJIT)
+def viscoelastic_force(xi, xidot, k, d, floor):
+    """sqrt(xi) (k xi + d dxi/dt) per mass (m/s^2), at least floor (0: clipped; -inf: not)."""
+    xp = xi if xi > 0.0 else 0.0
+    f = math.sqrt(xp) * (k * xp + d * xidot)
+    return f if f > floor else floor
+
+
+@njit(**NJIT)
 def sweep_elastic(u, v, xi_rest, k0, k, g, h, kick, u0):
     """Undamped sweep; k0, k: Hertz prefactors per mass (m^-0.5 s^-2) of contact 0 and the rest.
 
@@ -33,12 +48,10 @@ def sweep_elastic(u, v, xi_rest, k0, k, g, h, kick, u0):
     n = u.size - 1
     h2 = 0.5 * h
     xi = xi_rest[0] + (u0 - u[1])
-    xp = xi if xi > 0.0 else 0.0
-    f_below = k0 * xp * math.sqrt(xp)
+    f_below = elastic_force(xi, k0)
     for j in range(1, n):
         xi = xi_rest[j] + (u[j] - u[j + 1])
-        xp = xi if xi > 0.0 else 0.0
-        f = k * xp * math.sqrt(xp)
+        f = elastic_force(xi, k)
         a = f_below - f - g
         w = v[j] + kick * a
         w = w + h2 * a
@@ -62,14 +75,10 @@ def sweep_damped(u, v, xi_rest, k0, k, d0, d, floor, g, h, kick, u0, v0):
     n = u.size - 1
     h2 = 0.5 * h
     xi = xi_rest[0] + (u0 - u[1])
-    xp = xi if xi > 0.0 else 0.0
-    f_below = math.sqrt(xp) * (k0 * xp + d0 * (v0 - v[1]))
-    f_below = f_below if f_below > floor else floor
+    f_below = viscoelastic_force(xi, v0 - v[1], k0, d0, floor)
     for j in range(1, n):
         xi = xi_rest[j] + (u[j] - u[j + 1])
-        xp = xi if xi > 0.0 else 0.0
-        f = math.sqrt(xp) * (k * xp + d * (v[j] - v[j + 1]))
-        f = f if f > floor else floor
+        f = viscoelastic_force(xi, v[j] - v[j + 1], k, d, floor)
         a = f_below - f - g
         w = v[j] + kick * a
         w = w + h2 * a
