@@ -1,7 +1,8 @@
 """numba kernels of the column: one velocity-Verlet sweep per step, in LAMMPS' order.
 
-State: displacements ``u[j]`` from the rest state (u[0] the driver) and the half-step
-velocities ``v[j]`` (m/s). Forces are per unit mass. Contact k joins beads k and k+1 with
+State: displacements ``u[j]`` (m) from the rest state and half-step velocities ``v[j]``
+(m/s) of beads j = 1..N; the driver's displacement u0 and velocity v0 are arguments.
+Forces are per unit mass. Contact k joins beads k and k+1 with
 overlap ``xi_k = xi_rest_k + u_k - u_{k+1}``.
 
 One sweep at step n (time t_n) does, bead by bead from the bottom: the contact force from

@@ -160,5 +160,6 @@ class Drive:
         return 2.0 * math.pi / self.omega
 
     def Gamma(self, gravity: float) -> float:
-        """Peak drive acceleration over g, A0 omega^2 / g."""
-        return self.amplitude * self.omega**2 / gravity
+        """Peak drive acceleration over g, A0 omega^2 / g (inf without gravity)."""
+        accel = self.amplitude * self.omega**2
+        return accel / gravity if gravity > 0 else (math.inf if accel > 0 else 0.0)

@@ -90,6 +90,8 @@ def stability_bound(column: Column, drive: Drive) -> float:
     stiffness grows as sqrt(xi), so omega as xi^(1/4).
     """
     xi0 = column.rest_overlaps(drive.kind)[0]
+    if not xi0 > 0:  # no gravity: no static load, the contact time sets the step
+        return math.inf
     stiffening = ((xi0 + 4.0 * drive.amplitude) / xi0) ** 0.25
     w_max = highest_eigenfrequency(column, drive.kind) * stiffening
     zeta = column.alpha * w_max / (3.0 * column.mu)
@@ -123,7 +125,8 @@ def schedule(column: Column, drive: Drive, run: Run) -> tuple[float, float, int,
 
 
 class ColumnState:
-    """Displacements u (u[0] the driver) and half-step velocities v (m/s) of a column.
+    """Displacements u (m) and half-step velocities v (m/s) of beads 1..N (index 0 unused:
+    the kernels take the driver's position and velocity at each step from the drive).
 
     Starts from the rest state shifted to the driver's t = 0 position. Tests may set u and v
     (before the first advance) and v_limit, the bead speed (m/s) taken as a runaway.
