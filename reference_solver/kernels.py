@@ -40,6 +40,16 @@ def viscoelastic_force(xi, xidot, k, d, floor):
 
 
 @njit(**NJIT)
+def _kick_drift(u, v, j, a, kick, h):
+    """Bead j at acceleration a: the previous step's second half kick, this step's first
+    half kick (two additions, as LAMMPS does) and the drift."""
+    w = v[j] + kick * a
+    w = w + 0.5 * h * a
+    v[j] = w
+    u[j] = u[j] + h * w
+
+
+@njit(**NJIT)
 def sweep_elastic(u, v, xi_rest, k0, k, g, h, kick, u0):
     """Undamped sweep; k0, k: Hertz prefactors per mass (m^-0.5 s^-2) of contact 0 and the rest.
 
@@ -47,23 +57,14 @@ def sweep_elastic(u, v, xi_rest, k0, k, g, h, kick, u0):
     Returns the top contact's overlap at t_n (m).
     """
     n = u.size - 1
-    h2 = 0.5 * h
     xi = xi_rest[0] + (u0 - u[1])
     f_below = elastic_force(xi, k0)
     for j in range(1, n):
         xi = xi_rest[j] + (u[j] - u[j + 1])
         f = elastic_force(xi, k)
-        a = f_below - f - g
-        w = v[j] + kick * a
-        w = w + h2 * a
-        v[j] = w
-        u[j] = u[j] + h * w
+        _kick_drift(u, v, j, f_below - f - g, kick, h)
         f_below = f
-    a = f_below - g
-    w = v[n] + kick * a
-    w = w + h2 * a
-    v[n] = w
-    u[n] = u[n] + h * w
+    _kick_drift(u, v, n, f_below - g, kick, h)
     return xi
 
 
@@ -74,23 +75,14 @@ def sweep_damped(u, v, xi_rest, k0, k, d0, d, floor, g, h, kick, u0, v0):
     floor is 0 to clip attractive forces, -inf for the unclipped law.
     """
     n = u.size - 1
-    h2 = 0.5 * h
     xi = xi_rest[0] + (u0 - u[1])
     f_below = viscoelastic_force(xi, v0 - v[1], k0, d0, floor)
     for j in range(1, n):
         xi = xi_rest[j] + (u[j] - u[j + 1])
         f = viscoelastic_force(xi, v[j] - v[j + 1], k, d, floor)
-        a = f_below - f - g
-        w = v[j] + kick * a
-        w = w + h2 * a
-        v[j] = w
-        u[j] = u[j] + h * w
+        _kick_drift(u, v, j, f_below - f - g, kick, h)
         f_below = f
-    a = f_below - g
-    w = v[n] + kick * a
-    w = w + h2 * a
-    v[n] = w
-    u[n] = u[n] + h * w
+    _kick_drift(u, v, n, f_below - g, kick, h)
     return xi
 
 
