@@ -40,6 +40,8 @@ def cmd_run(args) -> int:
             raise SceneError(f"--engine: unknown engine {name!r} (known: {', '.join(ENGINES)})")
     scene = load_scene(args.scene, args.set)
     out = Path(args.out or f"{Path(args.scene).stem}_results.csv")
+    if out.is_dir():
+        raise SceneError(f"--out: {out} is a folder; give a CSV file name")
     rows, trajectories = _run_engines(scene, args.engine or ["native"], out.parent)
     write_table(out, rows_frame(rows))
     for name, (z, dt) in trajectories.items():

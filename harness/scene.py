@@ -32,10 +32,15 @@ KEYS = {
     "lammps": {"pair_style"},
 }  # fmt: skip
 REQUIRED_SECTIONS = ("column", "drive")
+MAX_STEPS = 1e11
 
 
 class SceneError(ValueError):
-    """Bad scene input; str() is the one-line message for the user."""
+    """Bad scene input; str() is the one-line message for the user, key the dotted key."""
+
+    def __init__(self, message: str, key: str = ""):
+        super().__init__(message)
+        self.key = key
 
 
 @dataclass(frozen=True)
@@ -87,7 +92,7 @@ class _Reader:
 
     def fail(self, key: str, what: str):
         name = f"{self.section}.{key}" if key else f"[{self.section}]"
-        raise SceneError(f"{self.source}: {name}: {what}")
+        raise SceneError(f"{self.source}: {name}: {what}", name)
 
     def has(self, key: str) -> bool:
         return key in self.table
@@ -109,7 +114,10 @@ class _Reader:
         value = self.table[key]
         if isinstance(value, bool) or not isinstance(value, int | float):
             self.fail(key, f"must be a number, got {value!r}")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            self.fail(key, "out of range")
         if not math.isfinite(value):
             self.fail(key, f"must be finite, got {value!r}")
         if positive and not value > 0:
@@ -161,18 +169,32 @@ def load_scene(path: str | Path, overrides: list[str] = ()) -> Scene:
     """Read, override and validate a scene file."""
     source = str(path)
     try:
-        data = tomllib.loads(Path(path).read_text())
+        data = tomllib.loads(Path(path).read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise SceneError(f"{source}: no such file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+    except OSError as err:
+        raise SceneError(f"{source}: cannot read: {err.strerror}") from None
+    except UnicodeDecodeError:
+        raise SceneError(f"{source}: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as err:
         raise SceneError(f"{source}: not valid TOML: {err}") from None
+    given = {}
     for text in overrides:
         section, key, value = parse_override(text)
+        if section not in KEYS or key not in KEYS[section]:
+            raise SceneError(f"--set {text}: {section}.{key}: unknown key")
         table = data.setdefault(section, {})
         if not isinstance(table, dict):
             raise SceneError(f"--set {text}: [{section}] is not a table")
         table[key] = value
-    return scene_from_dict(data, source)
+        given[f"{section}.{key}"] = text
+    try:
+        return scene_from_dict(data, source)
+    except SceneError as err:
+        if err.key in given:  # the bad value came from the command line
+            message = str(err).replace(f"{source}: ", f"--set {given[err.key]}: ", 1)
+            raise SceneError(message, err.key) from None
+        raise
 
 
 def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
@@ -189,8 +211,14 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     mea = _Reader(source, "measure", data.get("measure", {}))
     lmp = _Reader(source, "lammps", data.get("lammps", {}))
 
-    column = _column(col)
-    drive = _drive(drv, column)
+    stiffness = next((k for k in ("kappa", "mu") if col.has(k)), "mu")
+    column = _in_range(col, stiffness, lambda: _column(col))
+    _in_range(col, stiffness, lambda: (column.time_scale, column.mass * column.gravity))
+    frequency = drv.one_of(("omega", "Omega", "frequency"))
+    drive = _in_range(drv, frequency, lambda: _drive(drv, column))
+    _in_range(drv, frequency, lambda: (drive.omega, drive.period, drive.omega**2))
+    _in_range(drv, drv.one_of(("amplitude", "Gamma")),
+              lambda: (drive.amplitude, drive.Gamma(column.gravity)))  # fmt: skip
     xi0 = column.rest_overlaps(drive.kind)[0]
     if xi0 >= column.radius:
         col.fail("mu" if col.has("mu") else "kappa", f"too soft: the bottom rest overlap "
@@ -202,6 +230,8 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
     dt = run.table.get("dt", "auto")
     if dt == "auto":
         dt = None
+    elif isinstance(dt, str):
+        run.fail("dt", f'must be "auto" or a number of seconds, got {dt!r}')
     else:
         dt = run.number("dt", positive=True)
     measure = Run(
@@ -219,8 +249,22 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
             run.fail("dt", f"{dt:.6g} s is above the stable bound {bound:.6g} s of this scene")
     if dt is not None and dt >= drive.period:
         run.fail("dt", f"{dt:.6g} s is not shorter than the drive period {drive.period:.6g} s")
+    steps = (transient + periods) * drive.period / (dt or drive.period / 20)
+    if not steps < MAX_STEPS:
+        run.fail("periods", f"the run would take about {steps:.3g} steps (at most {MAX_STEPS:.0e})")
     pair_style = lmp.choice("pair_style", PAIR_STYLES, "granular")
     return Scene(column, drive, measure, pair_style, source)
+
+
+def _in_range(reader: _Reader, key: str, derive):
+    """derive(); its numbers must be finite and non-zero (no overflow, no underflow)."""
+    try:
+        out = derive()
+    except (OverflowError, ZeroDivisionError):
+        out = (math.inf,)
+    if isinstance(out, tuple) and not all(math.isfinite(x) and x != 0 for x in out):
+        reader.fail(key, "out of range: the quantities derived from it overflow or vanish")
+    return out
 
 
 def _column(col: _Reader) -> Column:
