@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from reference_solver.response import response_from_samples
-from reference_solver.solver import schedule, time_step
+from reference_solver.solver import schedule
 
 from .scene import Scene
 
@@ -128,8 +128,7 @@ def render(scene: Scene, workdir: Path) -> Deck:
     if not SAFE_PATH.match(str(workdir)):
         raise ValueError(f"LAMMPS work folder {workdir} has characters outside [A-Za-z0-9_./+-]")
     workdir.mkdir(parents=True, exist_ok=True)
-    dt, _, n_trans, n_end = schedule(col, drv, run)
-    per_period = time_step(col, drv, run)[2]
+    dt, _, per_period, n_trans, n_end = schedule(col, drv, run)
     wall = drv.kind == "wall"
     damped = col.alpha > 0
     if wall and drv.ramp_periods > 0:

@@ -115,13 +115,13 @@ def time_step(column: Column, drive: Drive, run: Run) -> tuple[float, float, int
     return drive.period / per_period, bound, per_period
 
 
-def schedule(column: Column, drive: Drive, run: Run) -> tuple[float, float, int, int]:
-    """(dt, stability bound, first measured step, last step) of a run."""
+def schedule(column: Column, drive: Drive, run: Run) -> tuple[float, float, int, int, int]:
+    """(dt, stability bound, steps per period or 0, first measured step, last step)."""
     dt, bound, per_period = time_step(column, drive, run)
     steps_per_period = per_period or drive.period / dt
     n_trans = int(round(run.transient_periods * steps_per_period))
     n_win = 2 * max(1, int(round(run.periods * steps_per_period / 2)))
-    return dt, bound, n_trans, n_trans + n_win
+    return dt, bound, per_period, n_trans, n_trans + n_win
 
 
 class ColumnState:
@@ -186,7 +186,7 @@ def simulate(column: Column, drive: Drive, run: Run, progress: bool = False) -> 
     the run gives a Result with status "failed" and the reason.
     """
     start = time.perf_counter()
-    dt, bound, n_trans, n_end = schedule(column, drive, run)
+    dt, bound, _, n_trans, n_end = schedule(column, drive, run)
     state = ColumnState(column, drive, dt)
     acc, win, sep = new_accumulator(), np.zeros(4), np.array([-1.0])
     traj = np.empty(n_end + 1) if run.trajectory else None
