@@ -15,7 +15,7 @@ from pathlib import Path
 from reference_solver import params
 from reference_solver.params import Column, Drive
 from reference_solver.response import WINDOWS
-from reference_solver.solver import Run, stability_bound
+from reference_solver.solver import Run, UnstableStep, time_step
 
 PAIR_STYLES = ("granular", "gran/hertz/history")
 DEFAULT_GRAVITY = 9.81
@@ -243,13 +243,13 @@ def scene_from_dict(data: dict, source: str = "<scene>") -> Scene:
         separation=mea.boolean("separation", True),
         trajectory=mea.boolean("trajectory", False),
     )
-    if dt is not None:
-        bound = stability_bound(column, drive)
-        if dt > bound:
-            run.fail("dt", f"{dt:.6g} s is above the stable bound {bound:.6g} s of this scene")
     if dt is not None and dt >= drive.period:
         run.fail("dt", f"{dt:.6g} s is not shorter than the drive period {drive.period:.6g} s")
-    steps = (transient + periods) * drive.period / (dt or drive.period / 20)
+    try:
+        step = time_step(column, drive, measure)[0]
+    except UnstableStep as err:
+        run.fail("dt", str(err))
+    steps = (transient + periods) * drive.period / step
     if not steps < MAX_STEPS:
         run.fail("periods", f"the run would take about {steps:.3g} steps (at most {MAX_STEPS:.0e})")
     pair_style = lmp.choice("pair_style", PAIR_STYLES, "granular")

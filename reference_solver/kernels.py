@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from .config import NJIT
@@ -88,24 +89,24 @@ def sweep_damped(u, v, xi_rest, k0, k, d0, d, floor, g, h, kick, u0, v0):
 
 @njit(**NJIT)
 def health(u, v, xi_rest, u0, xi_limit, v_limit):
-    """Status of the state: OK, NON_FINITE, OVERLAP (an overlap beyond xi_limit) or RUNAWAY."""
+    """Status of the state: OK, NON_FINITE, OVERLAP (an overlap beyond xi_limit) or RUNAWAY.
+
+    A branch-free screen (it vectorises; its comparisons fail for NaN) says whether all is
+    well; only a state that fails it is diagnosed, bead by bead.
+    """
     n = u.size - 1
-    worst_xi = xi_rest[0] + (u0 - u[1])
-    worst_v = 0.0
-    total = u0
+    bad = not (xi_rest[0] + (u0 - u[1]) <= xi_limit)
+    for j in range(1, n):
+        bad |= not (xi_rest[j] + (u[j] - u[j + 1]) <= xi_limit)
+        bad |= not (abs(v[j]) <= v_limit)
+    bad |= not (abs(v[n]) <= v_limit)
+    bad |= not (abs(u[n]) < math.inf)
+    if not bad:
+        return OK
     for j in range(1, n + 1):
-        total += u[j] + v[j]
-        if j < n:
-            xi = xi_rest[j] + (u[j] - u[j + 1])
-            worst_xi = max(worst_xi, xi)
-        worst_v = max(worst_v, abs(v[j]))
-    if not math.isfinite(total):
-        return NON_FINITE
-    if worst_xi > xi_limit:
-        return OVERLAP
-    if worst_v > v_limit:
-        return RUNAWAY
-    return OK
+        if not (math.isfinite(u[j]) and math.isfinite(v[j])):
+            return NON_FINITE
+    return OVERLAP if np.abs(v[1:]).max() <= v_limit else RUNAWAY
 
 
 @njit(**NJIT)

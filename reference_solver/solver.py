@@ -74,7 +74,7 @@ def contact_time(column: Column, drive_kind: str, speed: float) -> float:
     c = column.contact_prefactors(drive_kind)
     m = column.mass
     times = []
-    for prefactor, m_eff in ((c[-1], 0.5 * m), (c[0], m if drive_kind == "wall" else 0.5 * m)):
+    for prefactor, m_eff in ((c[-1], 0.5 * m), (c[0], m)):  # the driver moves as prescribed
         e_root_r = 0.75 * prefactor * column.mu  # E_eff sqrt(R_eff)
         times.append(HERTZ_TIME * (m_eff**2 / (e_root_r**2 * speed)) ** 0.2)
     return min(times)
@@ -104,7 +104,7 @@ def time_step(column: Column, drive: Drive, run: Run) -> tuple[float, float, int
     if run.dt is not None:
         if not run.dt <= bound:
             raise UnstableStep(
-                f"dt = {run.dt:.6g} s is above the stable bound {bound:.6g} s for this scene"
+                f"{run.dt:.6g} s is above the stable bound {bound:.6g} s of this scene"
             )
         return run.dt, bound, 0
     v = impact_speed(drive, column.gravity)
