@@ -73,6 +73,17 @@ def cmd_compare(args) -> int:
     return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
 
 
+def cmd_sweep(args) -> int:
+    from .campaign import load_campaign
+    from .sweep import sweep
+
+    campaign = load_campaign(args.campaign)
+    rows = sweep(campaign, args.out, args.workers, args.scheduler, args.retry_failed)
+    failed = sum(r["status"] != "ok" for r in rows)
+    print(f"{len(rows)} cases, {failed} failed: wrote {Path(args.out) / 'results.csv'}")
+    return EXIT_CHECK if failed else EXIT_OK
+
+
 def cmd_info(args) -> int:
     from .lammps_engine import LammpsUnavailable, lammps_info
 
@@ -101,6 +112,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     p.add_argument("--out", help="output folder (default SCENE_compare)")
     p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("sweep", help="run a campaign (resumable: only missing cases run)")
+    p.add_argument("campaign")
+    p.add_argument("--out", required=True, help="results folder")
+    p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", help="address of a Dask scheduler (tcp://host:8786)")
+    p.add_argument("--retry-failed", action="store_true", help="rerun the failed cases too")
+    p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("info", help="LAMMPS version and the GRANULAR styles the harness needs")
     p.set_defaults(func=cmd_info)
     return parser

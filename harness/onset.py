@@ -6,16 +6,17 @@ from collections.abc import Callable
 
 
 def bisect_onset(
-    separates: Callable[[float], bool], lo: float, hi: float, tol: float = 1e-3
-) -> tuple[float, float]:
+    separates: Callable[[float], bool], lo: float, hi: float, tol: float = 1e-3,
+    check: bool = True,
+) -> tuple[float, float]:  # fmt: skip
     """Bracket [lo, hi] of the critical Gamma, narrowed until hi - lo <= tol * hi.
 
     ``separates(Gamma)`` runs a scene at that Gamma and says whether the top bead separated;
-    it must be False at lo and True at hi.
+    it must be False at lo and True at hi (checked unless check is False).
     """
-    if separates(lo):
+    if check and separates(lo):
         raise ValueError(f"the top bead already separates at the lower bracket Gamma = {lo:g}")
-    if not separates(hi):
+    if check and not separates(hi):
         raise ValueError(f"the top bead does not separate at the upper bracket Gamma = {hi:g}")
     while hi - lo > tol * hi:
         mid = 0.5 * (lo + hi)
@@ -24,3 +25,70 @@ def bisect_onset(
         else:
             lo = mid
     return lo, hi
+
+
+def onset_row(scene, engine: str, tol: float, workdir) -> dict:
+    """The critical Gamma of a scene's frequency and column on one engine, as a result row.
+
+    Time-domain engines (native, lammps) bisect on the drive amplitude: a Gamma separates
+    when the top contact opens after the transient. The linear and Bessel engines give the
+    linear criterion Gamma_c = |R^-1|. The row also holds both predictions and the onset
+    amplitude against gamma^2, the column's static compression scale.
+    """
+    import dataclasses
+    import math
+    import time
+
+    import numpy as np
+
+    from reference_solver import linear, theory
+
+    from .engines import base_row, run_engine
+
+    col, drv = scene.column, scene.drive
+    g = col.gravity
+    start = time.perf_counter()
+    h = linear.top_response(col, drv.kind, np.array([drv.omega]))[0]
+    linear_gamma = 1.0 / abs(h)
+    theory_gamma = float(abs(theory.reciprocal_response(scene.Omega, col.b)))
+    row = base_row(scene, engine)
+    row.update(Gamma_c_linear=linear_gamma, Gamma_c_theory=theory_gamma, onset_tolerance=tol,
+               gamma_squared=col.gamma_squared)  # fmt: skip
+    run = dataclasses.replace(scene.run, response=False, separation=True, trajectory=False)
+    evaluations = [0]
+
+    def separates(Gamma: float) -> bool:
+        amplitude = Gamma * g / drv.omega**2
+        if amplitude >= col.radius:
+            raise ValueError(f"Gamma = {Gamma:.4g} needs an amplitude beyond the bead radius")
+        trial = dataclasses.replace(scene, drive=dataclasses.replace(drv, amplitude=amplitude),
+                                    run=run)  # fmt: skip
+        result, _ = run_engine(engine, trial, workdir)
+        evaluations[0] += 1
+        if result["status"] != "ok":
+            raise RuntimeError(f"at Gamma = {Gamma:.6g}: {result['message']}")
+        row["dt"], row["lammps_version"] = result["dt"], result["lammps_version"]
+        return bool(result["separated"])
+
+    if engine in ("linear", "bessel"):
+        lo = hi = linear_gamma if engine == "linear" else theory_gamma
+    else:
+        lo, hi = 0.7 * linear_gamma, 1.3 * linear_gamma
+        hi_separates = False
+        while separates(lo):  # widen the bracket downwards
+            lo, hi, hi_separates = 0.5 * lo, lo, True
+            if lo < 1e-4:
+                raise ValueError("the top bead separates at every Gamma tried")
+        while not hi_separates and not separates(hi):  # or upwards
+            lo, hi = hi, 1.5 * hi
+        lo, hi = bisect_onset(separates, lo, hi, tol, check=False)
+    gamma_c = 0.5 * (lo + hi)
+    amplitude = gamma_c * g / drv.omega**2
+    row.update(
+        Gamma_c=gamma_c, Gamma_c_lo=lo, Gamma_c_hi=hi, onset_amplitude=amplitude,
+        amplitude_over_gamma_squared=amplitude / col.gamma_squared,
+        evaluations=evaluations[0], Gamma=gamma_c, amplitude=amplitude,
+        separated_below_one=bool(hi < 1.0), wall_time_s=time.perf_counter() - start,
+    )  # fmt: skip
+    row["reciprocal_response"] = gamma_c if engine in ("linear", "bessel") else math.nan
+    return row

@@ -32,6 +32,8 @@ KEYS = {
     "lammps": {"pair_style"},
 }  # fmt: skip
 REQUIRED_SECTIONS = ("column", "drive")
+# forms of one quantity: a scene gives exactly one of each group
+ALTERNATIVES = (("omega", "Omega", "frequency"), ("amplitude", "Gamma"), ("b", "beta"))
 MAX_STEPS = 1e11
 
 
@@ -165,11 +167,11 @@ def parse_override(text: str, source: str = "--set") -> tuple[str, str, object]:
     return section, key.strip(), value
 
 
-def load_scene(path: str | Path, overrides: list[str] = ()) -> Scene:
-    """Read, override and validate a scene file."""
+def read_toml(path: str | Path) -> dict:
+    """A TOML file as nested dicts; SceneError (naming the file) when it cannot be read."""
     source = str(path)
     try:
-        data = tomllib.loads(Path(path).read_bytes().decode("utf-8"))
+        return tomllib.loads(Path(path).read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise SceneError(f"{source}: no such file") from None
     except OSError as err:
@@ -178,15 +180,36 @@ def load_scene(path: str | Path, overrides: list[str] = ()) -> Scene:
         raise SceneError(f"{source}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as err:
         raise SceneError(f"{source}: not valid TOML: {err}") from None
+
+
+def apply_setting(data: dict, key: str, value, source: str, replace_forms: bool = False):
+    """Set the dotted key of a scene dict (after checking it is a scene key).
+
+    replace_forms: drop the other forms of the same quantity (a campaign axis over Gamma
+    replaces the base scene's amplitude).
+    """
+    section, _, name = key.partition(".")
+    if section not in KEYS or name not in KEYS[section]:
+        raise SceneError(f"{source}: {key}: unknown key", key)
+    table = data.setdefault(section, {})
+    if not isinstance(table, dict):
+        raise SceneError(f"{source}: [{section}] is not a table", key)
+    if replace_forms:
+        for forms in ALTERNATIVES:
+            if name in forms:
+                for other in forms:
+                    table.pop(other, None)
+    table[name] = value
+
+
+def load_scene(path: str | Path, overrides: list[str] = ()) -> Scene:
+    """Read, override and validate a scene file."""
+    source = str(path)
+    data = read_toml(path)
     given = {}
     for text in overrides:
         section, key, value = parse_override(text)
-        if section not in KEYS or key not in KEYS[section]:
-            raise SceneError(f"--set {text}: {section}.{key}: unknown key")
-        table = data.setdefault(section, {})
-        if not isinstance(table, dict):
-            raise SceneError(f"--set {text}: [{section}] is not a table")
-        table[key] = value
+        apply_setting(data, f"{section}.{key}", value, f"--set {text}")
         given[f"{section}.{key}"] = text
     try:
         return scene_from_dict(data, source)

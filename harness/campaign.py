@@ -1,0 +1,157 @@
+"""Campaign files: a base scene, sweep axes over any scene key, the engines; the cases."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .scene import SceneError, apply_setting, read_toml, scene_from_dict
+
+KINDS = ("response", "onset")
+SECTIONS = {"campaign", "set", "axis", "only", "onset"}
+CAMPAIGN_KEYS = {"name", "description", "scene", "engines", "kind"}
+AXIS_KEYS = {"key", "values", "start", "stop", "num", "spacing"}
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """One case: what a worker needs to run it (plain data, picklable)."""
+
+    key: str  # identity in the results store
+    label: str  # the sweep coordinates, e.g. "drive.Omega=0.5 column.b=0.03"
+    engine: str
+    scene: dict  # the scene as nested dicts, validated
+    source: str
+    onset_tolerance: float | None = None  # onset cases: relative bracket width on Gamma
+
+
+@dataclass
+class Campaign:
+    """A parsed and validated campaign."""
+
+    name: str
+    kind: str
+    engines: list[str]
+    axes: list[tuple[str, list]]
+    cases: list[CaseSpec] = field(default_factory=list)
+    source: str = ""
+    text: str = ""
+
+
+def _fail(source: str, where: str, what: str):
+    raise SceneError(f"{source}: {where}: {what}")
+
+
+def _axis_values(source: str, i: int, axis: dict) -> tuple[str, list]:
+    where = f"axis[{i}]"
+    if not isinstance(axis, dict):
+        _fail(source, where, "must be a table")
+    unknown = set(axis) - AXIS_KEYS
+    if unknown:
+        _fail(source, f"{where}.{sorted(unknown)[0]}", "unknown key")
+    key = axis.get("key")
+    if not isinstance(key, str) or "." not in key:
+        _fail(source, f"{where}.key", "must be a dotted scene key such as drive.Omega")
+    if "values" in axis:
+        if {"start", "stop", "num"} & set(axis):
+            _fail(source, f"{where}.values", "give values or start/stop/num, not both")
+        values = axis["values"]
+        if not isinstance(values, list) or not values:
+            _fail(source, f"{where}.values", "must be a non-empty list")
+        return key, values
+    try:
+        start, stop, num = float(axis["start"]), float(axis["stop"]), int(axis["num"])
+    except KeyError as err:
+        _fail(source, f"{where}.{err.args[0]}", "missing (give values or start, stop, num)")
+    except (TypeError, ValueError):
+        _fail(source, where, "start, stop must be numbers and num an integer")
+    spacing = axis.get("spacing", "linear")
+    if num < 1 or spacing not in ("linear", "log") or (spacing == "log" and min(start, stop) <= 0):
+        _fail(source, where, "num >= 1; spacing 'linear' or 'log' (log needs positive bounds)")
+    grid = np.geomspace(start, stop, num) if spacing == "log" else np.linspace(start, stop, num)
+    return key, [float(x) for x in grid]
+
+
+def _digest(data) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=repr).encode()).hexdigest()[:16]
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read and validate a campaign file and every case it defines."""
+    from .engines import ENGINES
+
+    source = str(path)
+    data = read_toml(path)
+    for section in data:
+        if section not in SECTIONS:
+            _fail(
+                source, f"[{section}]", f"unknown section (allowed: {', '.join(sorted(SECTIONS))})"
+            )
+    head = data.get("campaign")
+    if not isinstance(head, dict):
+        _fail(source, "[campaign]", "missing section")
+    for key in head:
+        if key not in CAMPAIGN_KEYS:
+            _fail(source, f"campaign.{key}", "unknown key")
+    kind = head.get("kind", "response")
+    if kind not in KINDS:
+        _fail(source, "campaign.kind", f"must be one of {KINDS}, got {kind!r}")
+    engines = head.get("engines", ["native"])
+    if not isinstance(engines, list) or not engines or any(e not in ENGINES for e in engines):
+        _fail(source, "campaign.engines", f"must be a list of engines from {', '.join(ENGINES)}")
+    if "scene" not in head:
+        _fail(source, "campaign.scene", "missing: the base scene file")
+    base_path = (Path(path).parent / head["scene"]).resolve()
+    base = read_toml(base_path)
+    for key, value in data.get("set", {}).items():
+        apply_setting(base, key, value, f"{source}: set", replace_forms=True)
+    axes = [_axis_values(source, i, a) for i, a in enumerate(data.get("axis", []))]
+    only = data.get("only", {})
+    for engine, subset in only.items():
+        if engine not in engines or not isinstance(subset, dict):
+            _fail(source, f"only.{engine}", "must be a table for one of campaign.engines")
+        for key, values in subset.items():
+            if key not in dict(axes) or not isinstance(values, list):
+                _fail(source, f"only.{engine}.{key}", "must list values of one of the axes")
+    tolerance = None
+    if kind == "onset":
+        tolerance = data.get("onset", {}).get("tolerance", 1e-3)
+        if (
+            isinstance(tolerance, bool)
+            or not isinstance(tolerance, float | int)
+            or not (0 < tolerance < 0.5)
+        ):
+            _fail(source, "onset.tolerance", "must be a number between 0 and 0.5")
+    campaign = Campaign(head.get("name", Path(path).stem), kind, engines, axes, source=source,
+                        text=Path(path).read_text())  # fmt: skip
+    keys = [k for k, _ in axes]
+    for point in itertools.product(*(values for _, values in axes)):
+        coords = dict(zip(keys, point, strict=True))
+        label = " ".join(f"{k}={v}" for k, v in coords.items()) or "base"
+        scene_data = copy.deepcopy(base)
+        for key, value in coords.items():
+            apply_setting(scene_data, key, value, f"{source}: axis {key}", replace_forms=True)
+        try:
+            scene = scene_from_dict(copy.deepcopy(scene_data), str(base_path))
+        except SceneError as err:
+            raise SceneError(f"{source}: case {label}: {err}") from None
+        for engine in engines:
+            subset = only.get(engine, {})
+            if any(coords[k] not in v for k, v in subset.items()):
+                continue
+            if kind == "onset":
+                resolved = scene.resolved()
+                resolved.pop("drive.amplitude")
+                key = f"onset-{_digest([resolved, engine, tolerance])}-{engine}"
+            else:
+                key = f"{scene.scene_id}-{engine}"
+            campaign.cases.append(
+                CaseSpec(key, label, engine, scene_data, str(base_path), tolerance)
+            )
+    return campaign
