@@ -6,6 +6,7 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -78,6 +79,17 @@ def _axis_values(source: str, i: int, axis: dict) -> tuple[str, list]:
     return key, [float(x) for x in grid]
 
 
+def _member(value, values: list) -> bool:
+    """value is in values (numbers compared to 1e-9 relative, so 0.3 matches a grid's 0.3)."""
+    number = isinstance(value, float | int) and not isinstance(value, bool)
+    return any(
+        math.isclose(value, v, rel_tol=1e-9)
+        if number and isinstance(v, float | int)
+        else value == v
+        for v in values
+    )
+
+
 def _digest(data) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=repr).encode()).hexdigest()[:16]
 
@@ -143,7 +155,7 @@ def load_campaign(path: str | Path) -> Campaign:
             raise SceneError(f"{source}: case {label}: {err}") from None
         for engine in engines:
             subset = only.get(engine, {})
-            if any(coords[k] not in v for k, v in subset.items()):
+            if not all(_member(coords[k], v) for k, v in subset.items()):
                 continue
             if kind == "onset":
                 resolved = scene.resolved()

@@ -84,6 +84,47 @@ def cmd_sweep(args) -> int:
     return EXIT_CHECK if failed else EXIT_OK
 
 
+def cmd_regress(args) -> int:
+    import pandas as pd
+
+    from .campaign import load_campaign
+    from .regress import compare, make_baseline
+    from .results import write_table
+    from .sweep import sweep
+
+    campaign = load_campaign(args.campaign)
+    if not args.update:
+        try:
+            baseline = pd.read_csv(args.baseline)
+        except (OSError, pd.errors.ParserError, UnicodeDecodeError) as err:
+            raise SceneError(f"{args.baseline}: cannot read the baseline: {err}") from None
+        need = {"case", "engine", "scene_id", "lammps_version", "separated"}
+        if not need <= set(baseline.columns):
+            missing = ", ".join(sorted(need - set(baseline.columns)))
+            raise SceneError(f"{args.baseline}: not a baseline (missing columns {missing})")
+    out = Path(args.out or f"regress_{campaign.name}")
+    rows = sweep(campaign, out, args.workers, args.scheduler)
+    if args.update:
+        write_table(args.baseline, make_baseline(rows))
+        print(f"wrote the baseline {args.baseline}")
+        return EXIT_OK
+    table = compare(baseline, rows)
+    write_table(out / "regression.csv", table)
+    versions = sorted({str(v) for v in baseline.lammps_version})
+    current = sorted({str(r["lammps_version"]) for r in rows if r["engine"] == "lammps"})
+    print(f"LAMMPS: baseline {', '.join(versions)}; now {', '.join(current) or '-'}")
+    moved = table[table.moved]
+    if len(moved):
+        cols = ["case", "engine", "quantity", "baseline", "now", "difference", "rtol", "atol",
+                "why"]  # fmt: skip
+        print(moved[cols].to_string(index=False, float_format=lambda x: f"{x:.6g}"))
+        print(f"REGRESSION: {len(moved)} of {len(table)} checks left their tolerance "
+              f"(table in {out / 'regression.csv'})")  # fmt: skip
+        return EXIT_CHECK
+    print(f"all {len(table)} checks within tolerance ({out / 'regression.csv'})")
+    return EXIT_OK
+
+
 def cmd_info(args) -> int:
     from .lammps_engine import LammpsUnavailable, lammps_info
 
@@ -119,6 +160,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="address of a Dask scheduler (tcp://host:8786)")
     p.add_argument("--retry-failed", action="store_true", help="rerun the failed cases too")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("regress", help="rerun a campaign against a LAMMPS baseline")
+    p.add_argument("campaign")
+    p.add_argument("--baseline", required=True, help="baseline CSV")
+    p.add_argument("--out", help="results folder (default regress_NAME)")
+    p.add_argument("--workers", type=int)
+    p.add_argument("--scheduler")
+    p.add_argument("--update", action="store_true", help="write the baseline from this run")
+    p.set_defaults(func=cmd_regress)
     p = sub.add_parser("info", help="LAMMPS version and the GRANULAR styles the harness needs")
     p.set_defaults(func=cmd_info)
     return parser
