@@ -76,6 +76,16 @@ CASES = [(k, p, b, c) for k in ("bead", "wall") for p in ("granular", "gran/hert
          for b, c in ((0.0, False), (0.03, False), (0.03, True))]  # fmt: skip
 
 
+@pytest.mark.parametrize("b", [0.0, 0.03])
+def test_ramped_bead_drive_trajectories_agree(tmp_path, b):
+    """The smooth amplitude ramp of the driven bead, written as LAMMPS variables."""
+    sc = scene("bead", n_beads=10, b=b, periods=(4, 4), ramp_periods=3)
+    native, z_native = run_engine("native", sc, tmp_path)
+    lmp, z_lammps = run_engine("lammps", sc, tmp_path)
+    assert lmp["status"] == "ok", lmp["message"]
+    assert np.max(np.abs(z_native - z_lammps)) < 1e-6 * sc.drive.amplitude
+
+
 @pytest.mark.parametrize(("kind", "pair_style", "b", "clip"), CASES)
 def test_trajectories_agree_to_round_off(tmp_path, kind, pair_style, b, clip):
     """Same scene and dt: native and LAMMPS top bead z(t) within 1e-6 A0 over 12 periods."""
