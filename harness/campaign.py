@@ -66,11 +66,13 @@ def _axis_values(source: str, i: int, axis: dict) -> tuple[str, list]:
         if not isinstance(values, list) or not values:
             _fail(source, f"{where}.values", "must be a non-empty list")
         return key, values
-    try:
-        start, stop, num = float(axis["start"]), float(axis["stop"]), int(axis["num"])
-    except KeyError as err:
-        _fail(source, f"{where}.{err.args[0]}", "missing (give values or start, stop, num)")
-    except (TypeError, ValueError):
+    for name in ("start", "stop", "num"):
+        if name not in axis:
+            _fail(source, f"{where}.{name}", "missing (give values or start, stop, num)")
+    start, stop, num = axis["start"], axis["stop"], axis["num"]
+    if any(isinstance(x, bool) or not isinstance(x, int | float) for x in (start, stop)) or (
+        isinstance(num, bool) or not isinstance(num, int)
+    ):
         _fail(source, where, "start, stop must be numbers and num an integer")
     spacing = axis.get("spacing", "linear")
     if num < 1 or spacing not in ("linear", "log") or (spacing == "log" and min(start, stop) <= 0):
@@ -116,11 +118,22 @@ def load_campaign(path: str | Path) -> Campaign:
         _fail(source, "campaign.kind", f"must be one of {KINDS}, got {kind!r}")
     engines = head.get("engines", ["native"])
     if not isinstance(engines, list) or not engines or any(e not in ENGINES for e in engines):
-        _fail(source, "campaign.engines", f"must be a list of engines from {', '.join(ENGINES)}")
+        _fail(source, "campaign.engines",
+              f"must be a list of engines from {', '.join(ENGINES)}, got {engines!r}")  # fmt: skip
     if "scene" not in head:
         _fail(source, "campaign.scene", "missing: the base scene file")
+    if not isinstance(head["scene"], str):
+        _fail(source, "campaign.scene", "must be the path of a scene file (a string)")
+    for name in ("set", "only", "onset"):
+        if not isinstance(data.get(name, {}), dict):
+            _fail(source, f"[{name}]", "must be a table")
+    if not isinstance(data.get("axis", []), list):
+        _fail(source, "[[axis]]", "must be an array of tables")
     base_path = (Path(path).parent / head["scene"]).resolve()
-    base = read_toml(base_path)
+    try:
+        base = read_toml(base_path)
+    except SceneError as err:
+        raise SceneError(f"{source}: campaign.scene: {err}") from None
     for key, value in data.get("set", {}).items():
         apply_setting(base, key, value, f"{source}: set", replace_forms=True)
     axes = [_axis_values(source, i, a) for i, a in enumerate(data.get("axis", []))]

@@ -67,7 +67,7 @@ def cmd_compare(args) -> int:
     response_figure(scene, rows, out / "response.png")
     if len(table):
         cols = ["engine_a", "engine_b", "relative_difference", "phase_difference_rad",
-                "trajectory_max_difference_over_A0", "difference_from"]  # fmt: skip
+                "trajectory_max_difference_over_A0", "what_differs"]  # fmt: skip
         print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.3g}"))
     print(f"wrote {out}/results.csv, agreement.csv, response.png")
     return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
@@ -125,6 +125,14 @@ def cmd_regress(args) -> int:
     return EXIT_OK
 
 
+def cmd_report(args) -> int:
+    from .report import report
+
+    for path in report(args.folder):
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
 def cmd_info(args) -> int:
     from .lammps_engine import LammpsUnavailable, lammps_info
 
@@ -160,6 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="address of a Dask scheduler (tcp://host:8786)")
     p.add_argument("--retry-failed", action="store_true", help="rerun the failed cases too")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("report", help="tables (CSV) and figures (PNG) from a campaign folder")
+    p.add_argument("folder")
+    p.set_defaults(func=cmd_report)
     p = sub.add_parser("regress", help="rerun a campaign against a LAMMPS baseline")
     p.add_argument("campaign")
     p.add_argument("--baseline", required=True, help="baseline CSV")

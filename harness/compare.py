@@ -1,85 +1,125 @@
-"""Agreement between engines on one scene, and its figure."""
+"""Agreement between engines on one scene (one implementation, used by ``beadcol compare``
+and by the campaign report), and the response figure of one scene."""
 
 from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
 
-# What the difference between two engines measures.
-SOURCES = {
-    frozenset(("native", "lammps")): "the two codes (same model, dt and window)",
-    frozenset(("lammps", "linear")): "finite amplitude, time step, window",
-    frozenset(("lammps", "bessel")): "all of the above",
-    frozenset(("native", "linear")): "finite amplitude, time step, window",
-    frozenset(("linear", "bessel")): "finite N (discrete vs continuum)",
-    frozenset(("native", "bessel")): "all of the above",
+# Engines in the order of a pair: the second of a pair is the reference of the first.
+ENGINE_ORDER = ("native", "lammps", "linear", "bessel")
+
+# Stated tolerances per engine pair: (rtol, atol, what differs between the two).
+# A pair passes when |a - b| <= atol + rtol |b| on the reciprocal response (b the reference).
+TOLERANCES: dict[frozenset, tuple[float, float, str]] = {
+    frozenset(("native", "lammps")): (1e-6, 1e-9, "same model, dt and window: round-off"),
+    frozenset(("native", "linear")): (1e-3, 1e-3, "finite amplitude, dt, window"),
+    frozenset(("lammps", "linear")): (1e-3, 1e-3, "finite amplitude, dt, window"),
+    frozenset(("linear", "bessel")): (2e-2, 2e-2, "finite N (discrete vs continuum)"),
+    frozenset(("native", "bessel")): (2e-2, 2e-2, "finite N, finite amplitude, dt, window"),
+    frozenset(("lammps", "bessel")): (2e-2, 2e-2, "finite N, finite amplitude, dt, window"),
 }
+NO_TOLERANCE = (math.nan, math.nan, "no stated tolerance for this pair")
+
+
+def tolerance(engine_a: str, engine_b: str) -> tuple[float, float, str]:
+    """(rtol, atol, what differs) of a pair of engines, in either order."""
+    return TOLERANCES.get(frozenset((engine_a, engine_b)), NO_TOLERANCE)
+
+
+def _rank(engine: str) -> int:
+    return ENGINE_ORDER.index(engine) if engine in ENGINE_ORDER else len(ENGINE_ORDER)
+
+
+def _finite(x) -> bool:
+    try:
+        return math.isfinite(float(x))
+    except (TypeError, ValueError):
+        return False
+
+
+def usable(row: Mapping) -> bool:
+    """A row that succeeded and measured a finite reciprocal response."""
+    return row.get("status") == "ok" and _finite(row.get("reciprocal_response"))
+
+
+def wrap_phase(dphi: float) -> float:
+    """A phase difference wrapped to (-pi, pi]."""
+    wrapped = math.remainder(dphi, 2 * math.pi)  # [-pi, pi]
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def scaled_error(a: float, b: float, rtol: float, atol: float) -> float:
+    """|a - b| / (atol + rtol |b|): at most 1 within tolerance (nan without a tolerance)."""
+    allowed = atol + rtol * abs(b)
+    if math.isnan(allowed):
+        return math.nan
+    diff = abs(a - b)
+    return diff / allowed if allowed > 0 else (0.0 if diff == 0 else math.inf)
+
+
+def pair_agreement(a: Mapping, b: Mapping) -> dict:
+    """The agreement of two successful rows of one scene; b is the reference.
+
+    Relative difference (a - b)/b, phase difference wrapped to (-pi, pi], and the scaled
+    error |a - b| / (atol + rtol |b|) against the pair's stated tolerance (passed if <= 1).
+    """
+    ra, rb = float(a["reciprocal_response"]), float(b["reciprocal_response"])
+    rtol, atol, what = tolerance(a["engine"], b["engine"])
+    scaled = scaled_error(ra, rb, rtol, atol)
+    dphase = float(a["response_phase"]) - float(b["response_phase"])
+    spreads = [float(r.get("response_spread", math.nan)) for r in (a, b)]
+    return {
+        "scene_id": a["scene_id"], "engine_a": a["engine"], "engine_b": b["engine"],
+        "reciprocal_response_a": ra, "reciprocal_response_b": rb,
+        "relative_difference": (ra - rb) / rb if rb != 0 else math.inf * (ra - rb),
+        "phase_difference_rad": wrap_phase(dphase) if math.isfinite(dphase) else math.nan,
+        "scaled_error": scaled, "tolerance_rtol": rtol, "tolerance_atol": atol,
+        "passed": bool(scaled <= 1.0), "what_differs": what,
+        "window_spread": max(spreads) if any(map(math.isfinite, spreads)) else math.nan,
+        "wall_time_a_s": a.get("wall_time_s", math.nan),
+        "wall_time_b_s": b.get("wall_time_s", math.nan),
+    }  # fmt: skip
+
+
+def pairs(rows: list[Mapping]):
+    """Every pair (a, b) of usable rows, b the later engine of ENGINE_ORDER."""
+    ok = sorted((r for r in rows if usable(r)), key=lambda r: _rank(r["engine"]))
+    return itertools.combinations(ok, 2)
 
 
 def agreement(rows: list[dict], trajectories: dict | None = None, amplitude: float = 1.0):
-    """One row per pair of successful engines: response and phase differences, wall times.
+    """One row per pair of successful engines of one scene: ``pair_agreement`` of each.
 
     Where both engines recorded the top bead's z(t), the largest difference over A0 too.
     """
     trajectories = trajectories or {}
-    ok = [r for r in rows if r["status"] == "ok" and math.isfinite(r["reciprocal_response"])]
     out = []
-    for a, b in itertools.combinations(ok, 2):
-        ra, rb = a["reciprocal_response"], b["reciprocal_response"]
-        dphase = (a["response_phase"] - b["response_phase"] + math.pi) % (2 * math.pi) - math.pi
-        spread = np.nanmax([a["response_spread"], b["response_spread"]])
+    for a, b in pairs(rows):
+        entry = pair_agreement(a, b)
         za, zb = trajectories.get(a["engine"]), trajectories.get(b["engine"])
         traj = math.nan
         if za is not None and zb is not None and za.shape == zb.shape:
             traj = float(np.max(np.abs(za - zb))) / amplitude
-        out.append({
-            "scene_id": a["scene_id"], "engine_a": a["engine"], "engine_b": b["engine"],
-            "reciprocal_response_a": ra, "reciprocal_response_b": rb,
-            "relative_difference": (ra - rb) / rb, "phase_difference_rad": dphase,
-            "window_spread": spread, "trajectory_max_difference_over_A0": traj,
-            "difference_from": SOURCES.get(
-                frozenset((a["engine"], b["engine"])), ""),
-            "wall_time_a_s": a["wall_time_s"], "wall_time_b_s": b["wall_time_s"],
-        })  # fmt: skip
+        entry["trajectory_max_difference_over_A0"] = traj
+        out.append(entry)
     return pd.DataFrame(out)
 
 
 def response_figure(scene, rows: list[dict], path) -> None:
     """R^-1 over Omega: continuum theory, discrete linear response, engine points at the scene."""
-    import matplotlib
+    from .report import b_colours, pyplot, read_frame, response_panel, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from reference_solver import linear, theory
-
-    col, kind = scene.column, scene.drive.kind
-    Omega = np.linspace(0.02, max(6.0, 1.2 * scene.Omega), 600)
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    ax.plot(Omega, np.abs(theory.reciprocal_response(Omega, 0.0)), "k-", lw=1,
-            label="continuum theory, undamped (paper)")  # fmt: skip
-    if col.b > 0:
-        ax.plot(Omega, np.abs(theory.reciprocal_response(Omega, col.b)), "k--", lw=1,
-                label=f"continuum theory, b = {col.b:.3g}")  # fmt: skip
-    h = linear.top_response(col, kind, Omega / col.time_scale)
-    ax.plot(Omega, 1 / np.abs(h), "C0-", lw=1, alpha=0.8,
-            label=f"discrete linear, N = {col.n_beads}, {kind} drive")  # fmt: skip
-    markers = {"native": "o", "lammps": "s", "linear": "x", "bessel": "+"}
-    for r in rows:
-        if r["status"] == "ok":
-            label = f"{r['engine']}: {r['reciprocal_response']:.6g}"
-            marker = markers.get(r["engine"], "d")
-            ax.plot(r["Omega"], r["reciprocal_response"], marker, ms=8, mfc="none", label=label)
-    ax.axhline(1.0, color="0.6", lw=0.8)
-    ax.set_xlabel(rf"$\Omega = \omega T$ (dimensionless; T = {col.time_scale:.4g} s)")
-    ax.set_ylabel(r"reciprocal response $R^{-1} = A_0 / A_N$ (dimensionless)")
-    ax.set_ylim(0, max(1.5, 1.1 * max((r["reciprocal_response"] for r in rows
-                                           if r["status"] == "ok"), default=1)))  # fmt: skip
-    ax.set_title(f"{scene.source}: A0 = {scene.drive.amplitude:.3g} m, Gamma = {scene.Gamma:.3g}")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    plt = pyplot()
+    frame = read_frame(pd.DataFrame(rows))
+    col = scene.column
+    fig, axes = plt.subplots(figsize=(7, 4.5))
+    response_panel(axes, frame, b_colours(frame.b_key), engines=ENGINE_ORDER, column=col,
+                   label=lambda e, b, g: f"{e}: {g.reciprocal_response.iloc[0]:.6g}")  # fmt: skip
+    axes.set_xlabel(rf"$\Omega = \omega T$ (dimensionless; T = {col.time_scale:.4g} s)")
+    axes.set_title(f"{scene.source}: A0 = {scene.drive.amplitude:.3g} m, Gamma = {scene.Gamma:.3g}")
+    save(plt, fig, path)

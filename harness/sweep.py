@@ -32,9 +32,11 @@ class Store:
         out = {}
         for path in sorted(self.cases.glob("*.json")):
             try:
-                out[path.stem] = json.loads(path.read_text())
+                row = json.loads(path.read_text())
             except (OSError, json.JSONDecodeError):
                 continue  # not a result (cannot happen with atomic writes; never trusted)
+            if isinstance(row, dict) and "status" in row:
+                out[path.stem] = row
         return out
 
     def put(self, key: str, row: dict) -> None:
@@ -139,8 +141,10 @@ def sweep(campaign: Campaign, out: str | Path, workers: int | None = None,
                 bar.update()
         finally:
             bar.close()
-            executor.shutdown(wait=True, cancel_futures=True)
-            if client is not None:
+            if client is None:
+                executor.shutdown(wait=True, cancel_futures=True)
+            else:  # a Dask ClientExecutor: shutdown(wait=False) cancels what is pending
+                executor.shutdown(wait=False)
                 client.close()
     rows = [done[c.key] for c in {c.key: c for c in campaign.cases}.values()]
     write_table(Path(out) / "results.csv", rows_frame(rows))
