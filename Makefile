@@ -15,7 +15,8 @@ $(BIN)/beadcol: pyproject.toml
 setup: $(BIN)/beadcol
 
 validate: setup
-	$(BIN)/beadcol compare scenes/paper.toml --out results/paper
+	$(BIN)/beadcol sweep campaigns/default.toml --out results/default
+	$(BIN)/beadcol report results/default
 
 test: setup
 	$(BIN)/ruff check .
@@ -25,3 +26,4 @@ test: setup
 bench: setup
 	$(BIN)/python benchmarks/bench_native.py
 	$(BIN)/python benchmarks/bench_linear.py
+	$(BIN)/python benchmarks/bench_campaign.py
