@@ -109,11 +109,11 @@ class Deck:
     below_id: int  # atom below the top bead, 0 for the wall
 
 
-def wiggle_origin(scene: Scene, dt: float, per_period: int) -> int:
+def wiggle_origin(scene: Scene, dt: float) -> int:
     """Step origin of ``wiggle`` making the wall follow A cos(omega t + phase)."""
     shift = (scene.drive.phase + math.pi) / (scene.drive.omega * dt)
-    steps = round(shift)
-    if per_period == 0 or abs(shift - steps) > 1e-6:
+    steps, per_period = round(shift), round(scene.drive.period / dt)
+    if abs(shift - steps) > 1e-6 or abs(scene.drive.period / dt - per_period) > 1e-6:
         raise ValueError(
             "the wall drive needs (phase + pi) / (omega dt) and the period / dt to be whole "
             'numbers of steps (use dt = "auto")'
@@ -128,7 +128,7 @@ def render(scene: Scene, workdir: Path) -> Deck:
     if not SAFE_PATH.match(str(workdir)):
         raise ValueError(f"LAMMPS work folder {workdir} has characters outside [A-Za-z0-9_./+-]")
     workdir.mkdir(parents=True, exist_ok=True)
-    dt, _, per_period, n_trans, n_end = schedule(col, drv, run)
+    dt, _, _, n_trans, n_end = schedule(col, drv, run)
     wall = drv.kind == "wall"
     damped = col.alpha > 0
     if wall and drv.ramp_periods > 0:
@@ -166,7 +166,7 @@ def render(scene: Scene, workdir: Path) -> Deck:
     values.update({k: _number(v) for k, v in lammps_coefficients(scene).items()})
     values["gamma_wall_classic"] = values["gamma_wall"] if damped else "1e-300"
     if wall:
-        values["wiggle_origin"] = str(wiggle_origin(scene, dt, per_period))
+        values["wiggle_origin"] = str(wiggle_origin(scene, dt))
     flags = {"granular": scene.pair_style == "granular", "damped": damped, "ramp": t_ramp > 0,
              "below": run.separation and atoms.size > 1}  # fmt: skip
     flags["classic"] = not flags["granular"]

@@ -1,0 +1,51 @@
+"""The work-precision study (quick form): orders of convergence on both engines."""
+
+import pytest
+
+from harness.precision import TARGET, finite_n, run_precision
+
+
+@pytest.fixture(scope="module")
+def tables(tmp_path_factory):
+    return run_precision(tmp_path_factory.mktemp("precision"), quick=True)
+
+
+def test_velocity_verlet_is_second_order_undamped_on_both_engines(tables):
+    orders = tables["precision_orders"]
+    undamped = orders[orders.scene.str.contains("undamped")]
+    assert set(undamped.method) == {"native", "lammps"}
+    assert undamped.order.between(1.9, 2.4).all(), undamped
+
+
+def test_damping_from_half_step_velocities_is_first_order(tables):
+    """LAMMPS' order of operations lags the damping velocity by half a step: the error of a
+    damped scene falls towards first order (1.6, 1.25, 1.16 as dt doubles), on both engines."""
+    orders = tables["precision_orders"]
+    damped = orders[orders.scene.str.contains("b = 0.03")]
+    assert damped.order.between(1.0, 1.7).all(), damped
+    largest = damped[damped.method == "native"].sort_values("dt_large").order.iloc[-1]
+    assert largest < 1.3
+
+
+def test_lammps_has_the_native_error_at_the_same_setting(tables):
+    steps = tables["precision_time_step"]
+    pivot = steps.pivot_table(index=["scene", "factor"], columns="method",
+                              values="relative_error").dropna()  # fmt: skip
+    assert ((pivot.lammps - pivot.native).abs() <= 1e-9 + 1e-6 * pivot.native).all()
+    cheapest = tables["precision_cheapest"]
+    assert cheapest.reached.all() and (cheapest.native_relative_error < TARGET).all()
+    assert (abs(cheapest.lammps_relative_error - cheapest.native_relative_error) < 1e-9).all()
+
+
+def test_window_error_falls_with_the_window(tables):
+    windows = tables["precision_window"]
+    for _, group in windows.groupby(["scene", "method"]):
+        errors = group.sort_values("periods").relative_error.to_numpy()
+        assert errors[-1] < errors[0]
+
+
+def test_finite_n_orders():
+    frame = finite_n()
+    last = frame.groupby("convention").order.last()
+    assert last["paper"] == pytest.approx(1.0, abs=0.1)
+    assert last["surface"] == pytest.approx(5 / 3, abs=0.15)
