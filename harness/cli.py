@@ -133,6 +133,30 @@ def cmd_report(args) -> int:
     return EXIT_OK
 
 
+STUDIES = ("precision", "stability", "speed")
+
+
+def cmd_bench(args) -> int:
+    """The error-against-run-time, stability and speed studies (CSV and PNG into --out)."""
+    out = Path(args.out)
+    for study in args.only or STUDIES:
+        print(f"--- {study} ---", flush=True)
+        if study == "precision":
+            from .precision import run_precision
+
+            run_precision(out, quick=args.quick)
+        elif study == "stability":
+            from .stability import run_suite
+
+            run_suite(out, quick=args.quick)
+        else:
+            from .speed import run_speed
+
+            run_speed(out, quick=args.quick)
+    print(f"wrote the studies into {out}")
+    return EXIT_OK
+
+
 def cmd_info(args) -> int:
     from .lammps_engine import LammpsUnavailable, lammps_info
 
@@ -179,6 +203,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler")
     p.add_argument("--update", action="store_true", help="write the baseline from this run")
     p.set_defaults(func=cmd_regress)
+    p = sub.add_parser("bench", help="error against run time, stability suite, speed")
+    p.add_argument("--out", default="results/bench", help="output folder")
+    p.add_argument("--quick", action="store_true", help="small sizes (a smoke run)")
+    p.add_argument("--only", action="append", choices=STUDIES, help="run only this study")
+    p.set_defaults(func=cmd_bench)
     p = sub.add_parser("info", help="LAMMPS version and the GRANULAR styles the harness needs")
     p.set_defaults(func=cmd_info)
     return parser
