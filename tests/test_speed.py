@@ -1,0 +1,98 @@
+"""The speed benchmark (harness/speed.py) in quick mode: files, columns, sane numbers, memory.
+
+Timings are for the benchmark, not for tests: only positivity and finiteness are asserted.
+"""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from harness import lammps_engine, speed
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    try:
+        lammps_engine.check_lammps()
+    except lammps_engine.LammpsUnavailable as err:
+        pytest.skip(str(err))
+    out = tmp_path_factory.mktemp("speed")
+    return out, speed.run_speed(out, quick=True, progress=False)
+
+
+def test_files_exist(quick):
+    out, frames = quick
+    for name in ("speed.csv", "memory.csv", "linear_cost.csv", "lammps_breakdown.csv",
+                 "speed.png", "memory.png", "speed_summary.md"):  # fmt: skip
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    assert set(frames) >= {"speed", "memory", "linear_cost"}
+    assert "What bounds LAMMPS" in frames["speed"].attrs["summary"]
+
+
+def test_speed_table(quick):
+    out, _ = quick
+    df = pd.read_csv(out / "speed.csv")
+    required = [
+        "n_beads", "damping", "steps", "dt", "native_seconds", "lammps_seconds",
+        "native_ns_per_bead_step", "lammps_ns_per_bead_step", "ratio_lammps_over_native",
+        "lammps_norecord_seconds", "pair_fraction", "neigh_fraction", "comm_fraction",
+        "modify_fraction", "other_fraction",
+    ]  # fmt: skip
+    assert not set(required) - set(df.columns)
+    assert sorted(set(df["n_beads"])) == list(speed.QUICK_SIZES)
+    assert set(df["damping"]) == {"none", "viscoelastic"}
+    timings = [c for c in df.columns if c.endswith(("_seconds", "_ns_per_bead_step"))]
+    timings += ["ratio_lammps_over_native", "dt", "steps"]
+    values = df[[c for c in timings if c != "lammps_setup_seconds"]].to_numpy(float)
+    assert np.all(np.isfinite(values)) and np.all(values > 0)
+    fractions = df[[f"{s.lower()}_fraction" for s in speed.SECTIONS]].to_numpy(float)
+    assert np.all(fractions >= 0) and np.all(np.abs(fractions.sum(axis=1) - 1) < 0.01)
+    # the same scene on both engines: same trajectory to round-off of the absolute heights
+    assert np.all(np.abs(df["top_z_difference_m"]) < 1e-8)
+
+
+def test_native_memory_does_not_grow(quick):
+    out, _ = quick
+    mem = pd.read_csv(out / "memory.csv")
+    assert {"engine", "steps", "peak_increase_mib"} <= set(mem.columns)
+    assert {"native", "lammps"} <= set(mem["engine"])
+    assert np.all(np.isfinite(mem["peak_increase_mib"]))
+    native = mem[mem["engine"] == "native"].set_index("steps")["peak_increase_mib"]
+    assert {10_000, 100_000} <= set(native.index)
+    assert native[100_000] < native[10_000] + 5.0
+    assert native.max() < 5.0
+
+
+def test_linear_cost(quick):
+    out, _ = quick
+    lin = pd.read_csv(out / "linear_cost.csv")
+    row = lin[(lin["n_beads"] == 10_000) & (lin["n_frequencies"] == 1000)]
+    assert len(row) == 1
+    assert math.isfinite(row["seconds"].iloc[0]) and row["seconds"].iloc[0] > 0
+
+
+def test_parse_log_breakdown():
+    text = """Loop time of 0.108031 on 1 procs for 200 steps with 10001 atoms
+
+MPI task timing breakdown:
+Section |  min time  |  avg time  |  max time  |%varavg| %total
+---------------------------------------------------------------
+Pair    | 0.084508   | 0.084508   | 0.084508   |   0.0 | 78.23
+Neigh   | 0          | 0          | 0          |   0.0 |  0.00
+Comm    | 1.9148e-05 | 1.9148e-05 | 1.9148e-05 |   0.0 |  0.02
+Output  | 4.6489e-05 | 4.6489e-05 | 4.6489e-05 |   0.0 |  0.04
+Modify  | 0.020682   | 0.020682   | 0.020682   |   0.0 | 19.14
+Other   |            | 0.002776   |            |       |  2.57
+
+Nghost:              0 ave           0 max           0 min
+Neighbor list builds = 0
+"""
+    info = speed.parse_log(text)
+    assert info["loop_seconds"] == pytest.approx(0.108031)
+    assert info["pair_fraction"] == pytest.approx(0.7823)
+    assert info["other_seconds"] == pytest.approx(0.002776)
+    assert info["neighbor_builds"] == 0 and info["ghosts"] == 0
+    with pytest.raises(ValueError, match="breakdown"):
+        speed.parse_log(text.split("MPI task")[0])
