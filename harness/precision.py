@@ -98,10 +98,13 @@ def _run(engine: str, data: dict, name: str, workdir: Path, **labels) -> dict:
     return {"scene": name, **labels, **{k: row[k] for k in keep}}
 
 
-def _auto_step(data: dict) -> float:
-    """The automatic step, as a fraction of the period that divides it evenly."""
+def _steps(data: dict):
+    """dt(factor): factor times the automatic step, rounded so that it divides the period
+    (a whole number of steps per period, as LAMMPS' wall wiggle needs)."""
     scene = scene_from_dict(copy.deepcopy(data))
-    return time_step(scene.column, scene.drive, scene.run)[0]
+    period = scene.drive.period
+    per_period = time_step(scene.column, scene.drive, scene.run)[2]
+    return lambda factor: period / max(2, round(per_period / factor))
 
 
 def _error(rows: list[dict], reference: float) -> list[dict]:
@@ -112,15 +115,15 @@ def _error(rows: list[dict], reference: float) -> list[dict]:
 
 def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: bool):
     """The three tables of one scene: step, window, cheapest setting (+ LAMMPS)."""
-    dt0 = _auto_step(data)
+    step = _steps(data)
     window_periods = 20 if max(periods) >= 20 else max(periods)
     ref_step = _run(
-        "native", _variant(data, REFERENCE_STEP * dt0, window_periods, "hann"), name, workdir
+        "native", _variant(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
     )["reciprocal_response"]
     steps = [
         _run(
             "native",
-            _variant(data, f * dt0, window_periods, "hann"),
+            _variant(data, step(f), window_periods, "hann"),
             name,
             workdir,
             kind="time step",
@@ -133,7 +136,7 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
         steps += [
             _run(
                 "lammps",
-                _variant(data, f * dt0, window_periods, "hann"),
+                _variant(data, step(f), window_periods, "hann"),
                 name,
                 workdir,
                 kind="time step",
@@ -143,7 +146,7 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
             for f in factors[-3:]
         ]
         ref_lmp = _run(
-            "lammps", _variant(data, REFERENCE_STEP * dt0, window_periods, "hann"), name, workdir
+            "lammps", _variant(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
         )
         for row in steps:
             if row["method"] == "lammps":
@@ -175,7 +178,7 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
     # the converged reference of the scene: fine step, long window
     ref = _run(
         "native",
-        _variant(data, REFERENCE_STEP * dt0, REFERENCE_PERIODS * max(periods) // 80, "hann"),
+        _variant(data, step(REFERENCE_STEP), REFERENCE_PERIODS * max(periods) // 80, "hann"),
         name,
         workdir,
     )["reciprocal_response"]
@@ -183,7 +186,7 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
         [
             _run(
                 "native",
-                _variant(data, f * dt0, p, w),
+                _variant(data, step(f), p, w),
                 name,
                 workdir,
                 kind="setting",
@@ -219,7 +222,7 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
             window = best["method"].split(", ")[1]
             lmp = _run(
                 "lammps",
-                _variant(data, best["factor"] * dt0, best["periods"], window),
+                _variant(data, step(best["factor"]), best["periods"], window),
                 name,
                 workdir,
             )
