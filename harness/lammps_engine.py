@@ -218,6 +218,25 @@ def recorded(lmp, name: str, n: int) -> np.ndarray:
     return z
 
 
+def _health(z: np.ndarray, below: np.ndarray | None, radius: float, drive, dt: float) -> str:
+    """What makes LAMMPS' recorded run untrustworthy ('' when nothing does).
+
+    LAMMPS integrates absolute heights: when the drive moves a bead by less than the spacing
+    of doubles at the top's height in one step, x + v dt rounds back to x and the motion is
+    lost. And it has no check of its own for an overlap beyond the bead radius.
+    """
+    step = drive.amplitude * drive.omega * dt
+    spacing = float(np.spacing(np.max(np.abs(z))))
+    if step < 10 * spacing:
+        return (
+            f"the drive moves the beads by {step:.3g} m per step, below ten times the spacing "
+            f"{spacing:.3g} m of doubles at the top's height: lost to round-off"
+        )
+    if below is not None and np.max(2 * radius - (z - below)) > radius:
+        return "the top contact's overlap exceeded the bead radius"
+    return ""
+
+
 def run_lammps(scene: Scene, workdir: Path, progress: bool = False):
     """The LAMMPS engine: one row, and the top bead's z(t) when the scene asks for it."""
     from .engines import base_row
@@ -254,6 +273,10 @@ def run_lammps(scene: Scene, workdir: Path, progress: bool = False):
         return row, None
     col, drv, run = scene.column, scene.drive, scene.run
     n0 = deck.first_measured
+    trouble = _health(z, below, col.radius, drv, deck.dt)
+    if trouble:
+        row["status"], row["message"] = "failed", f"LAMMPS: {trouble} (deck {deck.path})"
+        return row, None
     if run.response:
         u = z[n0:] - col.rest_heights(drv.kind)[-1]
         rr, phase, spread = response_from_samples(

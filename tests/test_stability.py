@@ -1,0 +1,367 @@
+"""The stability suite (harness/stability.py) in quick mode: a row for every scene and engine,
+ok rows pass their accuracy check, and the behaviour measured for each hard scene.
+
+The suite runs once per module (about 10 s: native with its dt/2 reruns on one thread, LAMMPS
+where it fits the quick budget on the other). Tolerances are stated beside each assertion;
+the numbers in the comments are those measured in the quick mode.
+"""
+
+import math
+
+import pandas as pd
+import pytest
+
+from harness import lammps_engine, stability
+from harness.engines import ENGINES, run_engine
+from harness.scene import scene_from_dict
+from reference_solver.solver import STEP_FRACTION
+
+STATUSES = {"ok", "failed", "refused", "skipped"}
+
+
+def _lammps_missing() -> str:
+    try:
+        lammps_engine.check_lammps()
+    except (lammps_engine.LammpsUnavailable, OSError) as err:
+        return str(err)
+    return ""
+
+
+@pytest.fixture(scope="module")
+def suite(tmp_path_factory):
+    out = tmp_path_factory.mktemp("stability")
+    frame = stability.run_suite(out, quick=True, progress=False)
+    return out, frame
+
+
+@pytest.fixture(scope="module")
+def table(suite):
+    return suite[1].set_index(["scene", "engine"])
+
+
+def row(table, scene, engine="native"):
+    return table.loc[(scene, engine)]
+
+
+def lammps_row(table, scene):
+    r = row(table, scene, "lammps")
+    if r["status"] == "skipped" and _lammps_missing():
+        pytest.skip(f"LAMMPS unavailable: {_lammps_missing()}")
+    return r
+
+
+# --- the suite's definition ----------------------------------------------------------------
+
+
+def test_suite_definition():
+    names = [sc.name for sc in stability.SUITE]
+    assert len(names) == len(set(names))
+    for sc in stability.SUITE:
+        assert set(sc.engines) <= set(ENGINES), sc.name
+        assert sc.tests and sc.quantity in stability.QUANTITIES
+        assert sc.data(quick=False) is not None
+        if sc.quick is None:
+            assert sc.data(quick=True) is None and sc.full_only, sc.name
+    # the brief's scenes are all there
+    for name in ("stiff contacts", "single bead", "two beads", "large column, undamped",
+                 "strong drive, Gamma = 3", "strong drive, Gamma = 10", "overdamped contacts",
+                 "attractive forces, clipped", "attractive forces, unclipped",
+                 "vanishing amplitude", "resonance, undamped", "resonance, damped",
+                 "low frequency", "very low frequency"):  # fmt: skip
+        assert name in names
+
+
+def test_full_mode_sizes():
+    full = {sc.name: sc.data(quick=False) for sc in stability.SUITE}
+    assert full["large column, undamped"]["column"]["n_beads"] == 100_000
+    assert full["very low frequency"]["drive"]["Omega"] == 0.01
+    assert full["low frequency"]["drive"]["Omega"] == 0.1
+    assert full["stiff contacts"]["column"]["kappa"] == 2.0e9
+    assert full["vanishing amplitude"]["drive"]["amplitude"] == 1e-12
+    assert full["vanishing amplitude"]["column"]["length"] == 50.0
+    assert full["overdamped contacts"]["column"]["b"] == 30.0
+
+
+def test_resonance_scenes_drive_at_the_first_eigenfrequency():
+    for sc in stability.SUITE:
+        if sc.name.startswith("resonance"):
+            for quick in (True, False):
+                data = sc.data(quick)
+                omega1 = stability.first_eigen_Omega(data)
+                assert data["drive"]["Omega"] == pytest.approx(omega1, rel=1e-12)
+                assert 1.7 < omega1 < 1.79  # N = 10: 1.714, N = 100: 1.7796
+
+
+def test_estimate_is_first_order_richardson():
+    coarse = {"reciprocal_response": 1.0, "response_spread": 1e-4, "separation_time": 0.5,
+              "dt": 1e-3}  # fmt: skip
+    fine = {"reciprocal_response": 1.0 + 1e-4, "response_spread": 0.0, "separation_time": 0.5}
+    est = stability.estimate("steady", coarse, fine, period=2.0)
+    assert est["err_step"] == pytest.approx(2e-4)
+    assert est["err_window"] == pytest.approx(1e-4)
+    assert est["estimated_error"] == pytest.approx(3e-4)
+    assert stability.estimate("transient", coarse, fine, 2.0)["estimated_error"] == (
+        pytest.approx(2e-4)
+    )
+    sep = stability.estimate("separation", coarse, fine, 2.0)
+    assert sep["err_separation"] == pytest.approx(1e-3 / 2.0)  # detection resolution dt
+    fine_apart = fine | {"separation_time": math.nan}  # only one of the runs separates
+    assert stability.estimate("separation", coarse, fine_apart, 2.0)["estimated_error"] == (
+        math.inf
+    )
+
+
+# --- the table -------------------------------------------------------------------------------
+
+
+def test_every_scene_has_a_row_per_engine(suite):
+    out, frame = suite
+    on_disk = pd.read_csv(out / "stability.csv")
+    assert len(on_disk) == len(frame)
+    for sc in stability.SUITE:
+        for engine in sc.engines:
+            rows = frame[(frame.scene == sc.name) & (frame.engine == engine)]
+            assert len(rows) == 1, (sc.name, engine)
+    assert len(frame) == sum(len(sc.engines) for sc in stability.SUITE)
+    assert set(frame.status) <= STATUSES
+    assert frame.verdict.str.len().min() > 0 and frame.message.notna().all()
+    for column in ("dt", "steps", "reciprocal_response", "estimated_error", "err_step",
+                   "err_window", "reference_value", "reference_error", "separated",
+                   "wall_time_s", "verdict"):  # fmt: skip
+        assert column in frame.columns
+
+
+def test_ok_rows_pass_their_accuracy_check(suite):
+    _, frame = suite
+    ok = frame[frame.status == "ok"]
+    assert len(ok) >= 10
+    assert ok.passes.all()
+    assert (ok.estimated_error <= stability.TOLERANCE).all()
+    linear = ok[ok.linear_applies == True]  # noqa: E712 - NaN where there is no reference
+    assert (linear.reference_error <= stability.TOLERANCE).all()
+    assert ok.verdict.str.startswith("passes its accuracy check").all()
+    # nothing else says it passes
+    assert not frame[frame.status != "ok"].verdict.str.startswith("passes").any()
+
+
+def test_native_statuses(table):
+    expected = {
+        "paper": "ok", "stiff contacts": "ok", "single bead": "ok", "two beads": "ok",
+        "large column, damped": "refused", "large column, undamped": "skipped",
+        "strong drive on the paper column": "refused", "overlap beyond the radius": "failed",
+        "strong drive, Gamma = 3": "ok", "strong drive, Gamma = 10": "ok",
+        "overdamped contacts": "ok", "overdamped, undamped step rule": "refused",
+        "attractive forces, clipped": "ok", "attractive forces, unclipped": "ok",
+        "vanishing amplitude": "ok", "small amplitude": "skipped",
+        "resonance, undamped": "failed", "resonance, damped": "ok", "low frequency": "ok",
+        "very low frequency": "skipped",
+    }  # fmt: skip
+    for scene, status in expected.items():
+        assert row(table, scene)["status"] == status, scene
+
+
+def test_automatic_step_is_stable(table):
+    ran = table.xs("native", level="engine")
+    ran = ran[ran.engine_status.notna()]
+    assert len(ran) >= 14
+    # a tenth of the stability bound, and no run stopped for instability
+    assert (ran.dt_auto <= STEP_FRACTION * ran.dt_bound * (1 + 1e-12)).all()
+    assert (ran.dt <= ran.dt_auto * (1 + 1e-12)).all()
+    for message in ran[ran.engine_status != "ok"].message:
+        assert "overlap exceeded the bead radius" in message
+    assert not ran.message.str.contains("non-finite|runaway").any()
+
+
+def test_refusals_name_the_reason(table):
+    assert "steps" in row(table, "large column, damped")["message"]
+    assert "bead radius" in row(table, "strong drive on the paper column")["message"]
+    naive = row(table, "overdamped, undamped step rule")["message"]
+    assert "run.dt" in naive and "above the stable bound" in naive
+    for scene in ("large column, damped", "strong drive on the paper column"):
+        assert row(table, scene, "lammps")["status"] == "refused"  # the same validation
+    assert row(table, "large column, undamped")["message"].startswith("skipped: full run only")
+
+
+# --- the specific expectations -----------------------------------------------------------
+
+
+def test_stiff_contacts_scale_with_the_hertz_stiffness(table):
+    paper, stiff = row(table, "paper"), row(table, "stiff contacts")
+    ratio = stiff["kappa"] / paper["kappa"]
+    assert ratio == pytest.approx(1e6)
+    assert stiff["A0_over_gamma2"] == pytest.approx(paper["A0_over_gamma2"], rel=1e-12)
+    # omega_max ~ sqrt(s), s = 1.5 sqrt(R) mu sqrt(xi) ~ mu^(2/3) for the same column and
+    # load: dt ~ kappa^(-1/3) = s^(-1/2), 100 times smaller (not 1e3 = kappa^(-1/2))
+    assert paper["dt_auto"] / stiff["dt_auto"] == pytest.approx(ratio ** (1 / 3), rel=1e-9)
+    scenes = {
+        name: scene_from_dict(sc.data(quick=True))
+        for sc in stability.SUITE
+        for name in ("paper", "stiff contacts")
+        if sc.name == name
+    }
+    s_paper = scenes["paper"].column.rest_stiffness("bead")[0][0]
+    s_stiff = scenes["stiff contacts"].column.rest_stiffness("bead")[0][0]
+    assert paper["dt_auto"] / stiff["dt_auto"] == pytest.approx(
+        (s_stiff / s_paper) ** 0.5, rel=1e-9
+    )
+    # in continuum units it is the paper's scene: same dt / T, same R^-1 (measured: 2e-15)
+    assert paper["dt_auto"] / paper["time_scale_s"] == pytest.approx(
+        stiff["dt_auto"] / stiff["time_scale_s"], rel=1e-9
+    )
+    assert stiff["reciprocal_response"] == pytest.approx(paper["reciprocal_response"], rel=1e-9)
+    assert stiff["status"] == paper["status"] == "ok"
+
+
+def test_small_columns_need_a_finer_step_than_the_automatic_one(table):
+    # N = 1: estimated 1.1e-2 at dt_auto (driven mode sampled at omega dt = 0.2), passes at
+    # dt_auto/8; N = 2: 1.4e-3, passes at dt_auto/2
+    for scene, halvings in (("single bead", 3), ("two beads", 1)):
+        r = row(table, scene)
+        assert r["status"] == "ok" and r["refinements"] == halvings, scene
+        assert r["dt"] == pytest.approx(r["dt_auto"] / 2**halvings, rel=1e-12)
+        assert "at the automatic step" in r["verdict"]
+        # the first-order estimate bounds the error against the linear reference
+        assert r["reference_error"] <= r["estimated_error"]
+        lmp = lammps_row(table, scene)
+        assert lmp["dt"] == pytest.approx(r["dt_auto"], rel=1e-12)
+        assert lmp["status"] == "failed"
+        assert lmp["verdict"].startswith("less accurate than native: LAMMPS runs the automatic")
+        assert lmp["native_difference"] < stability.ROUNDOFF  # the same numbers as native
+
+
+def test_clipping_changes_the_result_and_both_pass(table):
+    clipped = row(table, "attractive forces, clipped")
+    unclipped = row(table, "attractive forces, unclipped")
+    assert clipped["status"] == unclipped["status"] == "ok"
+    assert clipped["dt"] == unclipped["dt"]
+    # measured: 1.0701 and 0.99893, 7.1 % apart, 70 times the tolerance (the attractive
+    # force holds the column together: the unclipped column moves as the linear one)
+    difference = abs(clipped["reciprocal_response"] / unclipped["reciprocal_response"] - 1)
+    assert difference > 20 * stability.TOLERANCE
+    assert unclipped["reciprocal_response"] == pytest.approx(unclipped["reference_value"], rel=1e-4)
+    for scene in ("attractive forces, clipped", "attractive forces, unclipped"):
+        lmp = lammps_row(table, scene)
+        assert lmp["status"] == "ok" and lmp["native_difference"] < stability.ROUNDOFF
+
+
+def test_vanishing_amplitude(table):
+    native = row(table, "vanishing amplitude")
+    assert native["status"] == "ok" and native["linear_applies"]
+    # measured 1.5e-4 (5 + 5 periods: window), 2.5e-5 in the full run (round-off, below)
+    assert native["reference_error"] <= 3e-4
+    lmp = lammps_row(table, "vanishing amplitude")
+    # LAMMPS integrates absolute heights: the drive's step (1.6e-16 m) is below the spacing
+    # of doubles at 38 m (7.1e-15 m), its motion is lost (R^-1 = 716 instead of 0.626 when
+    # it was let through); the engine now says so instead of returning that number
+    assert lmp["status"] == "failed"
+    assert "lost to round-off" in lmp["message"]
+
+
+def test_native_round_off_at_vanishing_amplitude():
+    """Native keeps the response at A0 = 1e-12 m to 2e-5 of its value at 1e-8 m (where the
+    response is the same linear one), not to 1e-6: the kernels compute the contact forces
+    from total overlaps xi_rest + (u_k - u_{k+1}), whose doubles are 2e-18 to 3e-17 m apart
+    at the rest overlaps (0.009 to 0.19 m), so the dynamic part of the force is rounded; the
+    error grows as 1/A0 (5e-3 at 1e-14 m). Measured with a numba twin of the damped sweep
+    that evaluates only the force's dynamic part, k xi_r^1.5 expm1(1.5 log1p(d / xi_r)):
+    R^-1 is then the same to 12 digits at 1e-8, 1e-12 and 1e-14 m."""
+    sc = next(s for s in stability.SUITE if s.name == "vanishing amplitude")
+    data = sc.data(quick=True)
+    tiny, _ = run_engine("native", scene_from_dict(data))
+    data["drive"]["amplitude"] = 1e-8
+    small, _ = run_engine("native", scene_from_dict(data))
+    change = abs(tiny["reciprocal_response"] / small["reciprocal_response"] - 1)
+    assert change < 1e-4  # measured 1.0e-5 (5 + 5 periods), 2.0e-5 (40 + 40)
+
+
+def test_resonance(table):
+    undamped, damped = row(table, "resonance, undamped"), row(table, "resonance, damped")
+    # undamped: R^-1 measured and finite (0.0159 after 10 + 10 periods, falling as 1/t), but
+    # the halves of the window disagree by a third: the check fails honestly
+    assert 0 < undamped["reciprocal_response"] < 0.1
+    assert undamped["err_window"] > 0.1 and undamped["status"] == "failed"
+    assert "window spread" in undamped["message"] and "no steady response" in undamped["message"]
+    assert undamped["reference_value"] < 1e-9  # the linear response is infinite (a pole)
+    # damped (b = 0.03): 0.025927 against the linear 0.025925 (estimated error 6.3e-5)
+    assert damped["status"] == "ok" and math.isfinite(damped["reciprocal_response"])
+    assert damped["reciprocal_response"] == pytest.approx(damped["reference_value"], rel=1e-3)
+    for scene in ("resonance, undamped", "resonance, damped"):
+        assert lammps_row(table, scene)["native_difference"] < stability.ROUNDOFF
+
+
+def test_strong_drive(table):
+    for scene in ("strong drive, Gamma = 3", "strong drive, Gamma = 10"):
+        r = row(table, scene)
+        assert r["status"] == "ok" and r["separated"], scene
+        assert math.isfinite(r["separation_time"])
+        # the automatic step is cut for the impacts: 0.17 (Gamma = 3) and 0.11 (Gamma = 10)
+        # of the step without drive
+        assert r["dt_auto"] < 0.2 * r["dt_rest"]
+        # the dt/2 rerun agrees on the first separation time (to its detection resolution
+        # dt) and on the response over the first periods
+        assert r["err_separation"] <= stability.TOLERANCE
+        assert r["err_step"] <= stability.TOLERANCE
+        lmp = lammps_row(table, scene)
+        assert lmp["status"] == "ok" and lmp["separation_time"] == pytest.approx(
+            r["separation_time"], abs=r["dt"]
+        )
+    g3, g10 = row(table, "strong drive, Gamma = 3"), row(table, "strong drive, Gamma = 10")
+    assert g10["dt_auto"] < g3["dt_auto"]
+
+
+def test_overlap_beyond_the_radius(table):
+    native = row(table, "overlap beyond the radius")
+    assert native["status"] == "failed"
+    assert "overlap exceeded the bead radius" in native["message"]
+    lmp = lammps_row(table, "overlap beyond the radius")
+    # LAMMPS has no such check: it returns a number (R^-1 = 1.81) from the same state
+    assert lmp["engine_status"] == "ok" and math.isfinite(lmp["reciprocal_response"])
+    assert lmp["status"] == "failed" and lmp["verdict"].startswith("less accurate than native")
+
+
+def test_overdamped_step_is_set_by_the_damping(table):
+    r = row(table, "overdamped contacts")
+    assert r["status"] == "ok"
+    assert r["reciprocal_response"] == pytest.approx(r["reference_value"], rel=1e-4)
+    # the undamped rule's step (0.00182 s) is refused: the damped bound is 4.0e-5 s
+    naive = row(table, "overdamped, undamped step rule")["message"]
+    assert "4.01023e-05 s" in naive
+
+
+def test_low_frequency(table):
+    r = row(table, "low frequency")
+    assert r["status"] == "ok" and r["steps"] > 1e6
+    assert r["reciprocal_response"] == pytest.approx(r["reference_value"], rel=1e-6)
+    skipped = row(table, "low frequency", "lammps")
+    assert skipped["status"] == "skipped"
+    if not _lammps_missing():
+        assert "budget" in skipped["message"]  # 1.1e6 steps of 101 atoms: about 11 s
+
+
+# --- no scene without a row ----------------------------------------------------------------
+
+
+def _one_scene(name):
+    return [next(sc for sc in stability.SUITE if sc.name == name)]
+
+
+def test_without_lammps_the_lammps_rows_are_skipped(tmp_path, monkeypatch):
+    monkeypatch.setattr(stability, "SUITE", _one_scene("two beads"))
+    monkeypatch.setattr(stability, "_lammps_available", lambda: "no LAMMPS here")
+    frame = stability.run_suite(tmp_path, quick=True, progress=False).set_index("engine")
+    assert frame.loc["native", "status"] == "ok"
+    assert frame.loc["lammps", "status"] == "skipped"
+    assert frame.loc["lammps", "message"] == "skipped: no LAMMPS here"
+
+
+def test_an_internal_error_is_a_failed_row(tmp_path, monkeypatch):
+    def broken(*args):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(stability, "SUITE", _one_scene("single bead"))
+    monkeypatch.setattr(stability, "_lammps_available", lambda: "no LAMMPS here")
+    monkeypatch.setattr(stability, "native_row", broken)
+    frame = stability.run_suite(tmp_path, quick=True, progress=False).set_index("engine")
+    assert frame.loc["native", "status"] == "failed"
+    assert "internal error of the suite: RuntimeError: boom" in frame.loc["native", "message"]
+    assert len(pd.read_csv(tmp_path / "stability.csv")) == 2
