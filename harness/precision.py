@@ -99,12 +99,12 @@ def _run(engine: str, data: dict, name: str, workdir: Path, **labels) -> dict:
 
 
 def _steps(data: dict):
-    """dt(factor): factor times the automatic step, rounded so that it divides the period
-    (a whole number of steps per period, as LAMMPS' wall wiggle needs)."""
+    """dt(factor): factor times the automatic step, rounded so that an even number of steps
+    fills the period (LAMMPS' wall wiggle needs whole half periods)."""
     scene = scene_from_dict(copy.deepcopy(data))
     period = scene.drive.period
     per_period = time_step(scene.column, scene.drive, scene.run)[2]
-    return lambda factor: period / max(2, round(per_period / factor))
+    return lambda factor: period / (2 * max(1, round(per_period / factor / 2)))
 
 
 def _error(rows: list[dict], reference: float) -> list[dict]:
