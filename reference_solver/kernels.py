@@ -41,6 +41,21 @@ def viscoelastic_force(xi, xidot, k, d, floor):
 
 
 @njit(**NJIT)
+def elastic_increment(xi, dxi, xi_rest, root_rest, k):
+    """k (xi^1.5 - xi_rest^1.5) per mass (m/s^2): the Hertz force minus its rest value.
+
+    Computed from the overlap change dxi = xi - xi_rest as
+    dxi (xi + sqrt(xi xi_rest) + xi_rest) / (sqrt(xi) + sqrt(xi_rest)), so a change many
+    orders below the rest overlap keeps its digits; -k xi_rest^1.5 when the contact is open.
+    """
+    xp = xi if xi > 0.0 else 0.0
+    change = dxi if xi > 0.0 else -xi_rest
+    root = math.sqrt(xp)
+    den = root + root_rest  # 0 only for a contact without load that is open: then change = 0
+    return k * change * (xp + root * root_rest + xi_rest) / (den if den > 0.0 else 1.0)
+
+
+@njit(**NJIT)
 def _kick_drift(u, v, j, a, kick, h):
     """Bead j at acceleration a: the previous step's second half kick, this step's first
     half kick (two additions, as LAMMPS does) and the drift."""
@@ -51,39 +66,49 @@ def _kick_drift(u, v, j, a, kick, h):
 
 
 @njit(**NJIT)
-def sweep_elastic(u, v, xi_rest, k0, k, g, h, kick, u0):
+def sweep_elastic(u, v, xi_rest, root_rest, k0, k, h, kick, u0):
     """Undamped sweep; k0, k: Hertz prefactors per mass (m^-0.5 s^-2) of contact 0 and the rest.
 
-    kick is the second half kick of the previous step (0 at the very first step).
-    Returns the top contact's overlap at t_n (m).
+    Forces are increments over the rest state, whose contact forces balance gravity exactly,
+    so neither the rest forces nor gravity appear. kick is the second half kick of the
+    previous step (0 at the very first step). Returns the top contact's overlap at t_n (m).
     """
     n = u.size - 1
-    xi = xi_rest[0] + (u0 - u[1])
-    f_below = elastic_force(xi, k0)
+    dxi = u0 - u[1]
+    xi = xi_rest[0] + dxi
+    f_below = elastic_increment(xi, dxi, xi_rest[0], root_rest[0], k0)
     for j in range(1, n):
-        xi = xi_rest[j] + (u[j] - u[j + 1])
-        f = elastic_force(xi, k)
-        _kick_drift(u, v, j, f_below - f - g, kick, h)
+        dxi = u[j] - u[j + 1]
+        xi = xi_rest[j] + dxi
+        f = elastic_increment(xi, dxi, xi_rest[j], root_rest[j], k)
+        _kick_drift(u, v, j, f_below - f, kick, h)
         f_below = f
-    _kick_drift(u, v, n, f_below - g, kick, h)
+    _kick_drift(u, v, n, f_below, kick, h)
     return xi
 
 
 @njit(**NJIT)
-def sweep_damped(u, v, xi_rest, k0, k, d0, d, floor, g, h, kick, u0, v0):
+def sweep_damped(u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0):
     """Viscoelastic sweep; d0, d: damping prefactors per mass (m^-0.5 s^-1).
 
-    floor is 0 to clip attractive forces, -inf for the unclipped law.
+    floor_rest[k] is the least force increment of contact k: minus its rest force when
+    attractive forces are clipped (total force >= 0), -inf for the unclipped law.
     """
     n = u.size - 1
-    xi = xi_rest[0] + (u0 - u[1])
-    f_below = viscoelastic_force(xi, v0 - v[1], k0, d0, floor)
+    dxi = u0 - u[1]
+    xi = xi_rest[0] + dxi
+    root = math.sqrt(xi if xi > 0.0 else 0.0)
+    f_below = elastic_increment(xi, dxi, xi_rest[0], root_rest[0], k0) + d0 * root * (v0 - v[1])
+    f_below = f_below if f_below > floor_rest[0] else floor_rest[0]
     for j in range(1, n):
-        xi = xi_rest[j] + (u[j] - u[j + 1])
-        f = viscoelastic_force(xi, v[j] - v[j + 1], k, d, floor)
-        _kick_drift(u, v, j, f_below - f - g, kick, h)
+        dxi = u[j] - u[j + 1]
+        xi = xi_rest[j] + dxi
+        root = math.sqrt(xi if xi > 0.0 else 0.0)
+        f = elastic_increment(xi, dxi, xi_rest[j], root_rest[j], k) + d * root * (v[j] - v[j + 1])
+        f = f if f > floor_rest[j] else floor_rest[j]
+        _kick_drift(u, v, j, f_below - f, kick, h)
         f_below = f
-    _kick_drift(u, v, n, f_below - g, kick, h)
+    _kick_drift(u, v, n, f_below, kick, h)
     return xi
 
 
@@ -129,7 +154,7 @@ def drive_at(t, amplitude, omega, phase, t_ramp):
 
 @njit(**NJIT)
 def advance(
-    u, v, xi_rest, k0, k, d0, d, floor, damped, g, h,
+    u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, damped, h,
     n_begin, n_end, first,
     amplitude, omega, phase, t_ramp,
     measure_response, n_win0, n_win1, hann, acc, win,
@@ -157,9 +182,11 @@ def advance(
             accumulate(acc, win, n - n_win0, n_win, hann, z, c, s)
         kick = 0.0 if (first and n == n_begin) else 0.5 * h
         if damped:
-            xi_top = sweep_damped(u, v, xi_rest, k0, k, d0, d, floor, g, h, kick, u0, v0)
+            xi_top = sweep_damped(
+                u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0
+            )
         else:
-            xi_top = sweep_elastic(u, v, xi_rest, k0, k, g, h, kick, u0)
+            xi_top = sweep_elastic(u, v, xi_rest, root_rest, k0, k, h, kick, u0)
         if measure_separation and n >= n_sep0 and xi_top <= 0.0 and separation[0] < 0.0:
             separation[0] = t
         if (n + 1) % check_every == 0:

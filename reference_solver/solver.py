@@ -141,7 +141,9 @@ class ColumnState:
         self.k0, self.k = c[0] * column.mu / m, c[-1] * column.mu / m
         self.d0, self.d = c[0] * column.alpha / m, c[-1] * column.alpha / m
         self.damped = column.alpha > 0.0
-        self.floor = 0.0 if column.clip_attractive else -math.inf
+        self.root_rest = np.sqrt(self.xi_rest)
+        rest_force = np.r_[self.k0, np.full(n - 1, self.k)] * self.xi_rest * self.root_rest
+        self.floor_rest = -rest_force if column.clip_attractive else np.full(n, -math.inf)
         self.t_ramp = drive.ramp_periods * drive.period
         u0, _, _, _ = kernels.drive_at(0.0, drive.amplitude, drive.omega, drive.phase, self.t_ramp)
         self.u = np.full(n + 1, u0)
@@ -160,8 +162,8 @@ class ColumnState:
         sep = np.array([-1.0]) if separation is None else separation
         traj = np.empty(0) if trajectory is None else trajectory
         status, n = kernels.advance(
-            self.u, self.v, self.xi_rest, self.k0, self.k, self.d0, self.d, self.floor,
-            self.damped, self.column.gravity, self.dt,
+            self.u, self.v, self.xi_rest, self.root_rest, self.floor_rest, self.k0, self.k,
+            self.d0, self.d, self.damped, self.dt,
             self.step, self.step + n_steps, self.step == 0,
             dr.amplitude, dr.omega, dr.phase, self.t_ramp,
             window[1] > window[0], window[0], window[1], window[2], acc,

@@ -257,21 +257,19 @@ def test_vanishing_amplitude(table):
     assert "lost to round-off" in lmp["message"]
 
 
-def test_native_round_off_at_vanishing_amplitude():
-    """Native keeps the response at A0 = 1e-12 m to 2e-5 of its value at 1e-8 m (where the
-    response is the same linear one), not to 1e-6: the kernels compute the contact forces
-    from total overlaps xi_rest + (u_k - u_{k+1}), whose doubles are 2e-18 to 3e-17 m apart
-    at the rest overlaps (0.009 to 0.19 m), so the dynamic part of the force is rounded; the
-    error grows as 1/A0 (5e-3 at 1e-14 m). Measured with a numba twin of the damped sweep
-    that evaluates only the force's dynamic part, k xi_r^1.5 expm1(1.5 log1p(d / xi_r)):
-    R^-1 is then the same to 12 digits at 1e-8, 1e-12 and 1e-14 m."""
+def test_native_keeps_a_vanishing_amplitude():
+    """Native's response at A0 = 1e-12 and 1e-14 m equals its value at 1e-8 m (the same
+    linear response) to 1e-10: the kernels compute the force increment over the rest state
+    from the overlap change itself (measured 4.6e-12; with forces from total overlaps it was
+    2e-5 at 1e-12 m and 5e-3 at 1e-14 m, the rounding of a 0.19 m overlap)."""
     sc = next(s for s in stability.SUITE if s.name == "vanishing amplitude")
     data = sc.data(quick=True)
-    tiny, _ = run_engine("native", scene_from_dict(data))
-    data["drive"]["amplitude"] = 1e-8
-    small, _ = run_engine("native", scene_from_dict(data))
-    change = abs(tiny["reciprocal_response"] / small["reciprocal_response"] - 1)
-    assert change < 1e-4  # measured 1.0e-5 (5 + 5 periods), 2.0e-5 (40 + 40)
+    values = {}
+    for amplitude in (1e-8, 1e-12, 1e-14):
+        data["drive"]["amplitude"] = amplitude
+        values[amplitude] = run_engine("native", scene_from_dict(data))[0]["reciprocal_response"]
+    for amplitude in (1e-12, 1e-14):
+        assert abs(values[amplitude] / values[1e-8] - 1) < 1e-10
 
 
 def test_resonance(table):
