@@ -26,15 +26,9 @@ OK, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
 
 
 @njit(**NJIT)
-def elastic_force(xi, k):
-    """Hertz force per mass k xi^1.5 (m/s^2) at overlap xi (m); 0 when the contact is open."""
-    xp = xi if xi > 0.0 else 0.0
-    return k * xp * math.sqrt(xp)
-
-
-@njit(**NJIT)
 def viscoelastic_force(xi, xidot, k, d, floor):
-    """sqrt(xi) (k xi + d dxi/dt) per mass (m/s^2), at least floor (0: clipped; -inf: not)."""
+    """The contact law: sqrt(xi) (k xi + d dxi/dt) per mass (m/s^2), at least floor
+    (0: clipped; -inf: not). The sweeps compute it as rest force plus increment."""
     xp = xi if xi > 0.0 else 0.0
     f = math.sqrt(xp) * (k * xp + d * xidot)
     return f if f > floor else floor

@@ -350,3 +350,25 @@ def test_response_run_stores_no_trajectory():
     assert res.steps > 4_000_000
     assert peak < 0.01 * 8 * res.steps  # measured 3.5 kB; a trajectory would be 34 MB
     assert math.isfinite(res.reciprocal_response)
+
+
+@pytest.mark.parametrize("xi_rest", [0.0, 1e-9, 3e-3, 0.19])
+def test_force_increment_equals_the_contact_law(xi_rest):
+    """The sweeps' increment over the rest force plus the rest force is the contact law."""
+    from reference_solver.kernels import elastic_increment, viscoelastic_force
+
+    k = 7.3e6
+    rest = k * xi_rest**1.5
+    for change in (
+        -2 * xi_rest - 1e-6,
+        -xi_rest,
+        -0.3 * xi_rest,
+        -1e-12,
+        1e-12,
+        0.5 * xi_rest,
+        2e-3,
+    ):
+        xi = xi_rest + change
+        law = viscoelastic_force(xi, 0.0, k, 0.0, -math.inf)
+        total = rest + elastic_increment(xi, change, xi_rest, math.sqrt(xi_rest), k)
+        assert total == pytest.approx(law, rel=1e-12, abs=1e-15 * (rest + abs(law)))
