@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
+import time
 from collections.abc import Callable
+
+import numpy as np
+
+from reference_solver import linear, theory
+
+from .engines import base_row, run_engine
 
 
 def bisect_onset(
@@ -35,16 +44,6 @@ def onset_row(scene, engine: str, tol: float, workdir) -> dict:
     linear criterion Gamma_c = |R^-1|. The row also holds both predictions and the onset
     amplitude against gamma^2, the column's static compression scale.
     """
-    import dataclasses
-    import math
-    import time
-
-    import numpy as np
-
-    from reference_solver import linear, theory
-
-    from .engines import base_row, run_engine
-
     col, drv = scene.column, scene.drive
     g = col.gravity
     start = time.perf_counter()
