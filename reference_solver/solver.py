@@ -9,13 +9,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import kernels
-from .linear import highest_eigenfrequency
+from .linear import eigenfrequencies, highest_eigenfrequency
 from .params import Column, Drive
 from .response import WINDOWS, new_accumulator, summarize
 
 HERTZ_TIME = 2.8682657  # t_c = HERTZ_TIME (m_eff^2 / (R_eff E_eff^2 v))^(1/5)
 STEP_FRACTION = 0.1  # automatic dt as a fraction of the stability bound
 STEPS_PER_CONTACT = 100  # automatic dt at most t_c / 100 at the largest impact speed
+PHASE_PER_STEP = 0.02  # automatic dt: omega dt at most this for the slowest mode and the drive
 CHECK_EVERY = 16  # steps between health checks of the state
 CHUNK_BEAD_STEPS = 20_000_000  # work per kernel call (progress and interrupt granularity)
 
@@ -109,6 +110,11 @@ def time_step(column: Column, drive: Drive, run: Run) -> tuple[float, float, int
         return run.dt, bound, 0
     v = impact_speed(drive, column.gravity)
     dt_max = STEP_FRACTION * bound
+    # accuracy: Verlet's relative frequency error (omega dt)^2 / 24 <= 2e-5 for the slowest
+    # mode and the drive (binding only for very short columns, N <~ 7, whose slowest mode is
+    # close to the stiffest one)
+    slowest = eigenfrequencies(column, drive.kind, 1)[0] if column.gravity > 0 else 0.0
+    dt_max = min(dt_max, PHASE_PER_STEP / max(slowest, drive.omega))
     if v > 0:
         dt_max = min(dt_max, contact_time(column, drive.kind, v) / STEPS_PER_CONTACT)
     per_period = 2 * math.ceil(drive.period / dt_max / 2)

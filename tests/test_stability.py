@@ -212,21 +212,18 @@ def test_stiff_contacts_scale_with_the_hertz_stiffness(table):
     assert stiff["status"] == paper["status"] == "ok"
 
 
-def test_small_columns_need_a_finer_step_than_the_automatic_one(table):
-    # N = 1: estimated 1.1e-2 at dt_auto (driven mode sampled at omega dt = 0.2), passes at
-    # dt_auto/8; N = 2: 1.4e-3, passes at dt_auto/2
-    for scene, halvings in (("single bead", 3), ("two beads", 1)):
+def test_small_columns_pass_at_the_automatic_step(table):
+    """N = 1 and 2: the slowest mode is close to the stiffest, and the automatic step also
+    resolves it (omega_1 dt <= 0.02). Before that rule the estimated error at the automatic
+    step was 1.1e-2 (N = 1) and 1.4e-3 (N = 2): the suite had to halve it 3 times and once."""
+    for scene in ("single bead", "two beads"):
         r = row(table, scene)
-        assert r["status"] == "ok" and r["refinements"] == halvings, scene
-        assert r["dt"] == pytest.approx(r["dt_auto"] / 2**halvings, rel=1e-12)
-        assert "at the automatic step" in r["verdict"]
-        # the first-order estimate bounds the error against the linear reference
+        assert r["status"] == "ok" and r["refinements"] == 0, scene
+        assert r["estimated_error"] < 1e-3
         assert r["reference_error"] <= r["estimated_error"]
         lmp = lammps_row(table, scene)
         assert lmp["dt"] == pytest.approx(r["dt_auto"], rel=1e-12)
-        assert lmp["status"] == "failed"
-        assert lmp["verdict"].startswith("less accurate than native: LAMMPS runs the automatic")
-        assert lmp["native_difference"] < stability.ROUNDOFF  # the same numbers as native
+        assert lmp["status"] == "ok" and lmp["native_difference"] < stability.ROUNDOFF
 
 
 def test_clipping_changes_the_result_and_both_pass(table):
