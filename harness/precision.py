@@ -120,31 +120,21 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
     ref_step = _run(
         "native", _variant(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
     )["reciprocal_response"]
+    engines = (("native", factors), ("lammps", factors[-3:] if lammps else ()))
     steps = [
         _run(
-            "native",
+            engine,
             _variant(data, step(f), window_periods, "hann"),
             name,
             workdir,
             kind="time step",
-            method="native",
+            method=engine,
             factor=f,
         )
-        for f in factors
+        for engine, engine_factors in engines
+        for f in engine_factors
     ]
     if lammps:
-        steps += [
-            _run(
-                "lammps",
-                _variant(data, step(f), window_periods, "hann"),
-                name,
-                workdir,
-                kind="time step",
-                method="lammps",
-                factor=f,
-            )
-            for f in factors[-3:]
-        ]
         ref_lmp = _run(
             "lammps", _variant(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
         )
