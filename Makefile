@@ -15,7 +15,7 @@ $(BIN)/beadcol: pyproject.toml
 setup: $(BIN)/beadcol
 
 validate: setup
-	$(BIN)/beadcol sweep campaigns/default.toml --out results/default
+	$(BIN)/beadcol sweep default --out results/default
 	$(BIN)/beadcol report results/default
 
 test: setup

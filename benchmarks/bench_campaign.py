@@ -6,18 +6,17 @@ campaign's wall time (the goal: under a minute on two cores).
 """
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import pandas as pd
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from beadcol.campaigns.campaign import load_campaign
+from beadcol.campaigns.sweep import sweep
+from beadcol.shipped import shipped_path
 
-from harness.campaign import load_campaign  # noqa: E402
-from harness.sweep import sweep  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def main():
@@ -25,7 +24,7 @@ def main():
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "out" / "paper_figure.csv"))
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
-    campaign = load_campaign(ROOT / "campaigns" / "paper_figure.toml")
+    campaign = load_campaign(shipped_path("campaign", "paper_figure"))
     campaign.cases = [c for c in campaign.cases if c.engine in ("native", "linear", "bessel")]
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()

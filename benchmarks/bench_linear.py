@@ -12,8 +12,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from reference_solver import params  # noqa: E402
-from reference_solver.linear import top_response  # noqa: E402
+from beadcol.model import params  # noqa: E402
+from beadcol.model.linear import top_response  # noqa: E402
 
 
 def paper_column(n_beads: int, b: float = 0.03) -> tuple[params.Column, float]:

@@ -33,9 +33,9 @@ if "--asm" in sys.argv:  # numba shows no code loaded from its cache: compile af
 
 from numba import njit  # noqa: E402
 
-from reference_solver import kernels, params  # noqa: E402
-from reference_solver.response import new_accumulator  # noqa: E402
-from reference_solver.solver import ColumnState, Run, time_step  # noqa: E402
+from beadcol.model import kernels, params  # noqa: E402
+from beadcol.model.response import new_accumulator  # noqa: E402
+from beadcol.model.solver import ColumnState, Run, time_step  # noqa: E402
 
 SIZES = (10, 30, 100, 300, 1000, 3000, 10000, 30000, 100000)
 QUICK_SIZES = (10, 1000, 30000)

@@ -2,7 +2,7 @@
 
 import pytest
 
-from reference_solver.params import Column, Drive, alpha_from_beta, mu_from_kappa, time_scale
+from beadcol.model.params import Column, Drive, alpha_from_beta, mu_from_kappa, time_scale
 
 PAPER_KAPPA, PAPER_LENGTH, PAPER_DENSITY = 2000.0, 50.0, 2500.0  # m^2/s^2, m, kg/m^3
 
@@ -10,7 +10,7 @@ PAPER_KAPPA, PAPER_LENGTH, PAPER_DENSITY = 2000.0, 50.0, 2500.0  # m^2/s^2, m, k
 def paper_column(n_beads=100, b=0.0, **kw) -> Column:
     """The paper's column (kappa 2000 m^2/s^2, L 50 m) with N beads and damping b."""
     convention = kw.get("length_convention", "paper")
-    from reference_solver.params import radius_from_length
+    from beadcol.model.params import radius_from_length
 
     T = time_scale(PAPER_LENGTH, PAPER_KAPPA, 9.81)
     return Column(

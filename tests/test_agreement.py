@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from conftest import paper_column, paper_drive
 
-from harness.onset import bisect_onset
-from reference_solver.linear import top_response
-from reference_solver.params import Column, Drive
-from reference_solver.solver import Run, simulate
+from beadcol.campaigns.onset import bisect_onset
+from beadcol.model.linear import top_response
+from beadcol.model.params import Column, Drive
+from beadcol.model.solver import Run, simulate
 
 
 def _native_vs_linear(b, Omega, run):

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from reference_solver import kernels
-from reference_solver.params import Column, Drive
-from reference_solver.solver import Run, simulate
+from beadcol.model import kernels
+from beadcol.model.params import Column, Drive
+from beadcol.model.solver import Run, simulate
 
 
 def _state(n=9):

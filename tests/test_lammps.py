@@ -6,10 +6,10 @@ import shutil
 import numpy as np
 import pytest
 
-from harness import lammps_engine
-from harness.engines import run_engine
-from harness.scene import scene_from_dict
-from reference_solver import kernels
+import beadcol.engines.lammps as lammps_engine
+from beadcol.engines import run_engine, scene_from_dict
+from beadcol.engines.lammps import deck as decks
+from beadcol.model import kernels
 
 
 def scene(kind="bead", pair_style="granular", n_beads=10, b=0.0, clip=False, periods=(2, 10),
@@ -122,17 +122,17 @@ def test_paper_scene_response_agrees_to_1e_6(tmp_path):
     native, _ = run_engine("native", sc, tmp_path)
     lmp, _ = run_engine("lammps", sc, tmp_path)
     assert lmp["status"] == "ok", lmp["message"]
-    assert lmp["lammps_version"] == lammps_engine.check_lammps()
+    assert lmp["lammps_version"] == lmp["engine_version"] == lammps_engine.check_lammps()
     assert abs(lmp["reciprocal_response"] / native["reciprocal_response"] - 1) < 1e-6
     assert abs(lmp["response_phase"] - native["response_phase"]) < 1e-6
 
 
 def test_lammps_error_is_a_failed_row_and_the_next_case_runs(tmp_path, monkeypatch):
     broken = tmp_path / "templates"
-    shutil.copytree(lammps_engine.TEMPLATES, broken)
+    shutil.copytree(decks.TEMPLATES, broken)
     deck = broken / "bead_column.lmp"
     deck.write_text(deck.read_text().replace("pair_style      granular", "pair_style      nosuch"))
-    monkeypatch.setattr(lammps_engine, "TEMPLATES", broken)
+    monkeypatch.setattr(decks, "TEMPLATES", broken)
     bad, _ = run_engine("lammps", scene(n_beads=2), tmp_path / "bad")
     assert bad["status"] == "failed"
     assert "ERROR" in bad["message"] and "nosuch" in bad["message"]

@@ -1,4 +1,4 @@
-"""The native column solver (reference_solver.solver) against an independent numpy twin.
+"""The native column solver (beadcol.model.solver) against an independent numpy twin.
 
 * Trajectories: the numba kernel and ``tests/naive.py`` integrate the same equations with the
   same velocity-Verlet sequence (LAMMPS' order), so their top-bead trajectories, final states,
@@ -23,9 +23,9 @@ import pytest
 from naive import naive_response, naive_run
 from scipy.optimize import brentq
 
-from reference_solver import kernels
-from reference_solver.params import Column, Drive
-from reference_solver.solver import HERTZ_TIME, ColumnState, Run, impact_speed, simulate, time_step
+from beadcol.model import kernels
+from beadcol.model.params import Column, Drive
+from beadcol.model.solver import HERTZ_TIME, ColumnState, Run, impact_speed, simulate, time_step
 
 RADIUS = 1e-3  # m
 DENSITY = 2500.0  # kg/m^3
@@ -355,7 +355,7 @@ def test_response_run_stores_no_trajectory():
 @pytest.mark.parametrize("xi_rest", [0.0, 1e-9, 3e-3, 0.19])
 def test_force_increment_equals_the_contact_law(xi_rest):
     """The sweeps' increment over the rest force plus the rest force is the contact law."""
-    from reference_solver.kernels import elastic_increment, viscoelastic_force
+    from beadcol.model.kernels import elastic_increment, viscoelastic_force
 
     k = 7.3e6
     rest = k * xi_rest**1.5

@@ -4,12 +4,12 @@ import dataclasses
 
 import numpy as np
 
-from harness.engines import run_engine
-from harness.onset import onset_row
-from harness.scene import load_scene
-from reference_solver.solver import simulate
+from beadcol.campaigns.onset import onset_row
+from beadcol.engines import load_scene, run_engine
+from beadcol.model.solver import simulate
+from beadcol.shipped import shipped_path
 
-STIFF = "scenes/stiff_column.toml"
+STIFF = shipped_path("scene", "stiff_column")
 
 
 def stiff(*settings):
@@ -56,7 +56,7 @@ def test_lammps_finds_the_same_onset_as_native(tmp_path):
                "drive.ramp_periods=3", "run.periods=2")  # fmt: skip
     native = onset_row(sc, "native", 1e-2, tmp_path)
     lammps = onset_row(sc, "lammps", 1e-2, tmp_path)
-    assert lammps["status"] == "ok" and lammps["lammps_version"]
+    assert lammps["status"] == "ok" and lammps["engine_version"]
     assert (lammps["Gamma_c_lo"], lammps["Gamma_c_hi"]) == (
         native["Gamma_c_lo"],
         native["Gamma_c_hi"],

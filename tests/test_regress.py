@@ -7,13 +7,15 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from beadcol.shipped import shipped_path
+
 ROOT = Path(__file__).resolve().parent.parent
-CAMPAIGN = ROOT / "campaigns" / "lammps_regression.toml"
-BASELINE = ROOT / "baselines" / "lammps_regression.csv"
+CAMPAIGN = shipped_path("campaign", "lammps_regression")
+BASELINE = shipped_path("baseline", "lammps_regression")
 
 
 def regress(campaign, baseline, out):
-    cmd = [sys.executable, "-m", "harness.cli", "regress", str(campaign), "--baseline",
+    cmd = [sys.executable, "-m", "beadcol.cli", "regress", str(campaign), "--baseline",
            str(baseline), "--out", str(out), "--workers", "2"]  # fmt: skip
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
 
@@ -32,7 +34,8 @@ def test_passes_on_the_shipped_baseline(shipped):
     baseline = pd.read_csv(BASELINE)
     assert len(table) == 3 * len(baseline) and not table.moved.any()
     assert set(baseline.engine) == {"lammps", "native"}
-    assert baseline.lammps_version.notna().all()
+    assert baseline.reference_version.notna().all()
+    assert set(baseline.reference_engine) == {"lammps"}
 
 
 def test_fails_when_a_tolerance_is_tightened_past_the_observed_difference(shipped, tmp_path):
@@ -51,7 +54,7 @@ def test_fails_when_a_tolerance_is_tightened_past_the_observed_difference(shippe
 
 
 def test_fails_when_a_model_parameter_changes(tmp_path):
-    text = CAMPAIGN.read_text().replace('"../scenes/paper.toml"', f'"{ROOT}/scenes/paper.toml"')
+    text = CAMPAIGN.read_text()
     changed = tmp_path / "changed.toml"
     changed.write_text(text.replace('"column.length" = 5.0', '"column.length" = 5.01'))
     result = regress(changed, BASELINE, tmp_path / "out")

@@ -7,20 +7,18 @@ import pandas as pd
 import pytest
 from matplotlib.image import imread
 
-from harness.campaign import load_campaign
-from harness.compare import agreement, wrap_phase
-from harness.report import (
-    FINITE_AMPLITUDE,
-    TOLERANCES,
-    discrete_reciprocal_response,
-    regime,
-    report,
-)
-from harness.scene import SceneError
-from harness.sweep import sweep
-from reference_solver import theory
+from beadcol.campaigns.campaign import load_campaign
+from beadcol.campaigns.sweep import sweep
+from beadcol.engines.tolerance import TOLERANCES
+from beadcol.model import theory
+from beadcol.report import report
+from beadcol.report.agreement import agreement, wrap_phase
+from beadcol.report.figures import discrete_reciprocal_response
+from beadcol.report.tables import FINITE_AMPLITUDE, regime
+from beadcol.scene import SceneError
+from beadcol.shipped import shipped_path
 
-SCENE = "/work/main/scenes/paper.toml"
+SCENE = str(shipped_path("scene", "paper"))
 OMEGAS = [0.4, 0.7, 1.0]  # below the first resonance: a 4-period window resolves them
 CAMPAIGN = f"""
 [campaign]
@@ -76,7 +74,7 @@ def test_report_of_a_real_sweep(campaign_folder):
     assert pairs == {("native", "linear"): 3, ("native", "bessel"): 3, ("linear", "bessel"): 3}
     assert (table.phase_difference_rad.abs() <= math.pi).all()
     nl = table[(table.engine_a == "native") & (table.engine_b == "linear")]
-    rtol, atol, _ = TOLERANCES[frozenset(("native", "linear"))]
+    rtol, atol, _ = TOLERANCES["linear response"]
     assert (nl.tolerance_rtol == rtol).all() and (nl.tolerance_atol == atol).all()
     assert nl.passed.all(), nl
     a, b = nl.reciprocal_response_a, nl.reciprocal_response_b

@@ -1,6 +1,6 @@
 """Bad scene input through the real command line: exit 2, one line naming file and key.
 
-Every case runs ``python -m harness.cli run`` as a subprocess on a small valid scene (the
+Every case runs ``python -m beadcol.cli run`` as a subprocess on a small valid scene (the
 paper's scene with 5 beads and 3 drive periods) changed in one way, and checks CONTRACT.md's
 promise for bad input: exit status 2, exactly one line on stderr that names the file (or the
 command-line option) and the offending key, no traceback, and no result file written.
@@ -37,11 +37,11 @@ MATERIAL = {
     "run": {"transient_periods": 1, "periods": 2, "dt": "auto"},
 }
 
-# The result columns CONTRACT.md promises.
+# The result columns every row has (docs/results.md).
 CONTRACT_COLUMNS = [
     "scene_id", "engine", "status", "message", "n_beads", "drive_kind", "amplitude", "omega",
     "Omega", "b", "Gamma", "dt", "steps", "reciprocal_response", "response_phase",
-    "response_spread", "separated", "wall_time_s", "lammps_version",
+    "response_spread", "separated", "wall_time_s", "engine_version",
 ]  # fmt: skip
 
 
@@ -92,7 +92,7 @@ FILE, SET, ENGINE = "file", "--set", "--engine"
 def beadcol(*args, cwd=REPO) -> subprocess.CompletedProcess:
     """The real command line, as a subprocess in the repository root."""
     return subprocess.run(
-        [sys.executable, "-m", "harness.cli", *map(str, args)],
+        [sys.executable, "-m", "beadcol.cli", *map(str, args)],
         cwd=cwd, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
 
@@ -271,7 +271,7 @@ def test_bad_input(outcomes, name):
 
 def test_bases_are_valid():
     """Every bad case is one change away from a valid scene (checked in-process, fast)."""
-    from harness.scene import scene_from_dict
+    from beadcol.engines import scene_from_dict
 
     for base in (BASE, MATERIAL):
         scene_from_dict(copy.deepcopy(base), "base")
@@ -279,8 +279,8 @@ def test_bases_are_valid():
 
 def test_unstable_dt_message_gives_the_bound(outcomes):
     """A fixed dt above the stability bound: the message gives the bound in seconds."""
-    from harness.scene import scene_from_dict
-    from reference_solver.solver import stability_bound
+    from beadcol.engines import scene_from_dict
+    from beadcol.model.solver import stability_bound
 
     good = scene_from_dict(copy.deepcopy(BASE), "base")
     bound = stability_bound(good.column, good.drive)

@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from harness import lammps_engine, speed
+import beadcol.engines.lammps as lammps_engine
+from beadcol.studies import speed
 
 
 @pytest.fixture(scope="module")

@@ -11,10 +11,11 @@ import math
 import pandas as pd
 import pytest
 
-from harness import lammps_engine, stability
-from harness.engines import ENGINES, run_engine
-from harness.scene import scene_from_dict
-from reference_solver.solver import STEP_FRACTION
+import beadcol.engines.lammps as lammps_engine
+from beadcol import engines
+from beadcol.engines import run_engine, scene_from_dict
+from beadcol.model.solver import STEP_FRACTION
+from beadcol.studies import stability
 
 STATUSES = {"ok", "failed", "refused", "skipped"}
 
@@ -57,7 +58,7 @@ def test_suite_definition():
     names = [sc.name for sc in stability.SUITE]
     assert len(names) == len(set(names))
     for sc in stability.SUITE:
-        assert set(sc.engines) <= set(ENGINES), sc.name
+        assert set(sc.engines) <= set(engines.names()), sc.name
         assert sc.tests and sc.quantity in stability.QUANTITIES
         assert sc.data(quick=False) is not None
         if sc.quick is None:

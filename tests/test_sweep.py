@@ -27,8 +27,10 @@ from pathlib import Path
 
 import pytest
 
+from beadcol.shipped import shipped_path
+
 REPO = Path(__file__).resolve().parents[1]
-SCENE = REPO / "scenes" / "paper.toml"
+SCENE = shipped_path("scene", "paper")
 
 # The columns that must not depend on how (or in how many goes) a case was run.
 COMPARED = ["scene_id", "engine", "status", "message", "n_beads", "Omega", "b", "dt", "steps",
@@ -74,7 +76,7 @@ def write(path: Path, text: str) -> Path:
 
 def beadcol(*args, timeout: float = 120) -> subprocess.CompletedProcess:
     """``beadcol ARGS`` as a subprocess of this interpreter, in the repository."""
-    return subprocess.run([sys.executable, "-m", "harness.cli", *map(str, args)], cwd=REPO,
+    return subprocess.run([sys.executable, "-m", "beadcol.cli", *map(str, args)], cwd=REPO,
                           capture_output=True, text=True, timeout=timeout)  # fmt: skip
 
 
@@ -85,7 +87,7 @@ def sweep_ok(campaign: Path, out: Path, *extra) -> subprocess.CompletedProcess:
 
 
 def campaign_keys(campaign: Path) -> list[str]:
-    from harness.campaign import load_campaign
+    from beadcol.campaigns.campaign import load_campaign
 
     return [case.key for case in load_campaign(campaign).cases]
 
@@ -133,7 +135,7 @@ def test_sigkill_then_rerun_completes_with_only_the_missing_cases(tmp_path, slow
                                                                   reference):  # fmt: skip
     keys = campaign_keys(slow_campaign)
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "harness.cli", "sweep", str(slow_campaign), "--out",
+    command = [sys.executable, "-m", "beadcol.cli", "sweep", str(slow_campaign), "--out",
                str(out), "--workers", "2"]  # fmt: skip
     proc = subprocess.Popen(command, cwd=REPO, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
@@ -254,7 +256,7 @@ def test_results_folder_records_versions_and_campaign_and_refuses_another(tmp_pa
     assert versions["python"] == platform.python_version()
     assert versions["numpy"] == numpy.__version__
     assert versions["numba"] == numba.__version__
-    assert versions["lammps"] == metadata.version("lammps")
+    assert versions["engine native"] == metadata.version("beadcol")
     assert (out / "campaign.toml").read_bytes() == campaign.read_bytes()
 
     recorded = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}

@@ -1,0 +1,185 @@
+"""Campaign files: a base scene, sweep axes over any scene key, the engines; the cases."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from beadcol import engines as registry
+from beadcol.scene import SceneError, apply_setting, read_toml
+from beadcol.shipped import locate
+
+KINDS = ("response", "onset")
+SECTIONS = {"campaign", "set", "axis", "only", "onset"}
+CAMPAIGN_KEYS = {"name", "description", "scene", "engines", "kind"}
+AXIS_KEYS = {"key", "values", "start", "stop", "num", "spacing"}
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """One case: what a worker needs to run it (plain data, picklable)."""
+
+    key: str  # identity in the results store
+    label: str  # the sweep coordinates, e.g. "drive.Omega=0.5 column.b=0.03"
+    engine: str
+    scene: dict  # the scene as nested dicts, validated
+    source: str
+    onset_tolerance: float | None = None  # onset cases: relative bracket width on Gamma
+
+
+@dataclass
+class Campaign:
+    """A parsed and validated campaign."""
+
+    name: str
+    kind: str
+    engines: list[str]
+    axes: list[tuple[str, list]]
+    cases: list[CaseSpec] = field(default_factory=list)
+    source: str = ""
+    text: str = ""
+
+
+def _fail(source: str, where: str, what: str):
+    raise SceneError(f"{source}: {where}: {what}")
+
+
+def _axis_values(source: str, i: int, axis: dict) -> tuple[str, list]:
+    where = f"axis[{i}]"
+    if not isinstance(axis, dict):
+        _fail(source, where, "must be a table")
+    unknown = set(axis) - AXIS_KEYS
+    if unknown:
+        _fail(source, f"{where}.{sorted(unknown)[0]}", "unknown key")
+    key = axis.get("key")
+    if not isinstance(key, str) or "." not in key:
+        _fail(source, f"{where}.key", "must be a dotted scene key such as drive.Omega")
+    if "values" in axis:
+        if {"start", "stop", "num"} & set(axis):
+            _fail(source, f"{where}.values", "give values or start/stop/num, not both")
+        values = axis["values"]
+        if not isinstance(values, list) or not values:
+            _fail(source, f"{where}.values", "must be a non-empty list")
+        return key, values
+    for name in ("start", "stop", "num"):
+        if name not in axis:
+            _fail(source, f"{where}.{name}", "missing (give values or start, stop, num)")
+    start, stop, num = axis["start"], axis["stop"], axis["num"]
+    if any(isinstance(x, bool) or not isinstance(x, int | float) for x in (start, stop)) or (
+        isinstance(num, bool) or not isinstance(num, int)
+    ):
+        _fail(source, where, "start, stop must be numbers and num an integer")
+    spacing = axis.get("spacing", "linear")
+    if num < 1 or spacing not in ("linear", "log") or (spacing == "log" and min(start, stop) <= 0):
+        _fail(source, where, "num >= 1; spacing 'linear' or 'log' (log needs positive bounds)")
+    grid = np.geomspace(start, stop, num) if spacing == "log" else np.linspace(start, stop, num)
+    return key, [float(x) for x in grid]
+
+
+def _member(value, values: list) -> bool:
+    """value is in values (numbers compared to 1e-9 relative, so 0.3 matches a grid's 0.3)."""
+    number = isinstance(value, float | int) and not isinstance(value, bool)
+    return any(
+        math.isclose(value, v, rel_tol=1e-9)
+        if number and isinstance(v, float | int)
+        else value == v
+        for v in values
+    )
+
+
+def _digest(data) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=repr).encode()).hexdigest()[:16]
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read and validate a campaign file and every case it defines."""
+    source = str(path)
+    data = read_toml(path)
+    for section in data:
+        if section not in SECTIONS:
+            _fail(
+                source, f"[{section}]", f"unknown section (allowed: {', '.join(sorted(SECTIONS))})"
+            )
+    head = data.get("campaign")
+    if not isinstance(head, dict):
+        _fail(source, "[campaign]", "missing section")
+    for key in head:
+        if key not in CAMPAIGN_KEYS:
+            _fail(source, f"campaign.{key}", "unknown key")
+    kind = head.get("kind", "response")
+    if kind not in KINDS:
+        _fail(source, "campaign.kind", f"must be one of {KINDS}, got {kind!r}")
+    engines = head.get("engines", ["native"])
+    known = registry.names()
+    if not isinstance(engines, list) or not engines or any(e not in known for e in engines):
+        _fail(source, "campaign.engines",
+              f"must be a list of engines from {', '.join(known)}, got {engines!r}")  # fmt: skip
+    if "scene" not in head:
+        _fail(source, "campaign.scene", "missing: the base scene file")
+    if not isinstance(head["scene"], str):
+        _fail(source, "campaign.scene", "must be the path of a scene file (a string)")
+    for name in ("set", "only", "onset"):
+        if not isinstance(data.get(name, {}), dict):
+            _fail(source, f"[{name}]", "must be a table")
+    if not isinstance(data.get("axis", []), list):
+        _fail(source, "[[axis]]", "must be an array of tables")
+    try:
+        base_path, base_source = locate("scene", head["scene"], Path(path).parent)
+        base = read_toml(base_path, base_source)
+    except SceneError as err:
+        raise SceneError(f"{source}: campaign.scene: {err}") from None
+    sections = registry.option_sections()
+    for key, value in data.get("set", {}).items():
+        apply_setting(base, key, value, f"{source}: set", replace_forms=True, sections=sections)
+    axes = [_axis_values(source, i, a) for i, a in enumerate(data.get("axis", []))]
+    only = data.get("only", {})
+    for engine, subset in only.items():
+        if engine not in engines or not isinstance(subset, dict):
+            _fail(source, f"only.{engine}", "must be a table for one of campaign.engines")
+        for key, values in subset.items():
+            if key not in dict(axes) or not isinstance(values, list):
+                _fail(source, f"only.{engine}.{key}", "must list values of one of the axes")
+    tolerance = None
+    if kind == "onset":
+        tolerance = data.get("onset", {}).get("tolerance", 1e-3)
+        if (
+            isinstance(tolerance, bool)
+            or not isinstance(tolerance, float | int)
+            or not (0 < tolerance < 0.5)
+        ):
+            _fail(source, "onset.tolerance", "must be a number between 0 and 0.5")
+    campaign = Campaign(head.get("name", Path(path).stem), kind, engines, axes, source=source,
+                        text=Path(path).read_text())  # fmt: skip
+    keys = [k for k, _ in axes]
+    for point in itertools.product(*(values for _, values in axes)):
+        coords = dict(zip(keys, point, strict=True))
+        label = " ".join(f"{k}={v}" for k, v in coords.items()) or "base"
+        scene_data = copy.deepcopy(base)
+        for key, value in coords.items():
+            apply_setting(scene_data, key, value, f"{source}: axis {key}", replace_forms=True,
+                          sections=sections)  # fmt: skip
+        try:
+            scene = registry.scene_from_dict(copy.deepcopy(scene_data), base_source)
+        except SceneError as err:
+            raise SceneError(f"{source}: case {label}: {err}") from None
+        for engine in engines:
+            subset = only.get(engine, {})
+            if not all(_member(coords[k], v) for k, v in subset.items()):
+                continue
+            if kind == "onset":
+                resolved = scene.resolved()
+                resolved.pop("drive.amplitude")
+                key = f"onset-{_digest([resolved, engine, tolerance])}-{engine}"
+            else:
+                key = f"{scene.scene_id}-{engine}"
+            campaign.cases.append(
+                CaseSpec(key, label, registry.path_of(engine), scene_data, base_source, tolerance)
+            )
+    return campaign

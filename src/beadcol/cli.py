@@ -1,0 +1,275 @@
+"""The ``beadcol`` command line. Exit 0 success, 1 a check failed, 2 bad input."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from beadcol.scene import SceneError
+
+EXIT_OK, EXIT_CHECK, EXIT_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, as every bad input
+        self.exit(EXIT_INPUT, f"beadcol: {message}\n")
+
+
+def _load_scene(args):
+    from beadcol.engines import load_scene
+    from beadcol.shipped import locate
+
+    path, source = locate("scene", args.scene)
+    return load_scene(path, args.set, source)
+
+
+def _run_engines(scene, engines, workdir, progress=True):
+    from beadcol.engines import run_engine
+
+    rows, trajectories = [], {}
+    for name in engines:
+        row, traj = run_engine(name, scene, workdir, progress)
+        rows.append(row)
+        if traj is not None:
+            trajectories[name] = (traj, row["dt"])
+        print(f"{name:>7}: {row['status']:6} R^-1 = {row['reciprocal_response']:.10g}"
+              f"  spread = {row['response_spread']:.2g}  {row['wall_time_s']:.3g} s"
+              + (f"  ({row['message']})" if row["message"] else ""))  # fmt: skip
+    return rows, trajectories
+
+
+def cmd_run(args) -> int:
+    from beadcol import engines
+    from beadcol.engines import rows_frame
+    from beadcol.tables import write_table, write_trajectory
+
+    for name in args.engine:
+        engines.get(name)
+    scene = _load_scene(args)
+    out = Path(args.out or f"{Path(args.scene).stem}_results.csv")
+    if out.is_dir():
+        raise SceneError(f"--out: {out} is a folder; give a CSV file name")
+    rows, trajectories = _run_engines(scene, args.engine or [engines.names()[0]], out.parent)
+    write_table(out, rows_frame(rows))
+    for name, (z, dt) in trajectories.items():
+        write_trajectory(out.with_name(f"{out.stem}_trajectory_{name}.csv"), z, dt)
+    print(f"wrote {out}")
+    return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
+
+
+def cmd_compare(args) -> int:
+    from beadcol import engines
+    from beadcol.engines import rows_frame
+    from beadcol.report.agreement import agreement
+    from beadcol.report.figures import scene_response_figure
+    from beadcol.tables import write_table, write_trajectory
+
+    scene = _load_scene(args)
+    out = Path(args.out or f"{Path(args.scene).stem}_compare")
+    out.mkdir(parents=True, exist_ok=True)
+    rows, trajectories = _run_engines(scene, engines.names(), out)
+    write_table(out / "results.csv", rows_frame(rows))
+    table = agreement(rows, {k: z for k, (z, _) in trajectories.items()}, scene.drive.amplitude)
+    write_table(out / "agreement.csv", table)
+    for name, (z, dt) in trajectories.items():
+        write_trajectory(out / f"trajectory_{name}.csv", z, dt)
+    scene_response_figure(scene, rows, out / "response.png")
+    if len(table):
+        cols = ["engine_a", "engine_b", "relative_difference", "phase_difference_rad",
+                "trajectory_max_difference_over_A0", "what_differs"]  # fmt: skip
+        print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.3g}"))
+    print(f"wrote {out}/results.csv, agreement.csv, response.png")
+    return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
+
+
+def cmd_sweep(args) -> int:
+    from beadcol.campaigns.sweep import sweep
+
+    campaign = _load_campaign(args.campaign)
+    rows = sweep(campaign, args.out, args.workers, args.scheduler, args.retry_failed)
+    failed = sum(r["status"] != "ok" for r in rows)
+    print(f"{len(rows)} cases, {failed} failed: wrote {Path(args.out) / 'results.csv'}")
+    return EXIT_CHECK if failed else EXIT_OK
+
+
+def _load_campaign(text: str):
+    from beadcol.campaigns.campaign import load_campaign
+    from beadcol.shipped import locate
+
+    path, _ = locate("campaign", text)
+    return load_campaign(path)
+
+
+def cmd_regress(args) -> int:
+    from beadcol.campaigns.regress import compare, make_baseline, read_baseline, reference_of
+    from beadcol.campaigns.sweep import sweep
+    from beadcol.shipped import locate
+    from beadcol.tables import write_table
+
+    campaign = _load_campaign(args.campaign)
+    if args.update:
+        reference = reference_of(campaign.engines, args.reference)
+    else:
+        path, source = locate("baseline", args.baseline)
+        baseline = read_baseline(path, source)
+        reference = str(baseline.reference_engine.iloc[0])
+    out = Path(args.out or f"regress_{campaign.name}")
+    rows = sweep(campaign, out, args.workers, args.scheduler)
+    if args.update:
+        write_table(args.baseline, make_baseline(rows, reference))
+        print(f"wrote the baseline {args.baseline}")
+        return EXIT_OK
+    table = compare(baseline, rows)
+    write_table(out / "regression.csv", table)
+    versions = sorted({str(v) for v in baseline.reference_version})
+    current = sorted({str(r["engine_version"]) for r in rows if r["engine"] == reference})
+    print(f"{reference}: baseline {', '.join(versions)}; now {', '.join(current) or '-'}")
+    moved = table[table.moved]
+    if len(moved):
+        cols = ["case", "engine", "quantity", "baseline", "now", "difference", "rtol", "atol",
+                "why"]  # fmt: skip
+        print(moved[cols].to_string(index=False, float_format=lambda x: f"{x:.6g}"))
+        print(f"REGRESSION: {len(moved)} of {len(table)} checks left their tolerance "
+              f"(table in {out / 'regression.csv'})")  # fmt: skip
+        return EXIT_CHECK
+    print(f"all {len(table)} checks within tolerance ({out / 'regression.csv'})")
+    return EXIT_OK
+
+
+def cmd_report(args) -> int:
+    from beadcol.report import report
+
+    for path in report(args.folder):
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+STUDIES = ("precision", "stability", "speed")
+
+
+def cmd_bench(args) -> int:
+    """The error-against-run-time, stability and speed studies (CSV and PNG into --out)."""
+    out = Path(args.out)
+    for study in args.only or STUDIES:
+        print(f"--- {study} ---", flush=True)
+        if study == "precision":
+            from beadcol.studies.precision import run_precision
+
+            run_precision(out, quick=args.quick)
+        elif study == "stability":
+            from beadcol.studies.stability import run_suite
+
+            run_suite(out, quick=args.quick)
+        else:
+            from beadcol.studies.speed import run_speed
+
+            run_speed(out, quick=args.quick)
+    print(f"wrote the studies into {out}")
+    return EXIT_OK
+
+
+def cmd_info(args) -> int:
+    """Each engine: its version, or why it cannot run here, and what it adds."""
+    from beadcol import engines
+
+    missing = 0
+    for name in engines.names():
+        try:
+            cls = engines.get(name)
+            why = cls.unavailable()
+        except SceneError as err:
+            print(f"{name:>8}: unavailable: {err}")
+            missing += 1
+            continue
+        if why:
+            print(f"{name:>8}: unavailable: {why}")
+            missing += 1
+            continue
+        version = cls.version()
+        print(f"{name:>8}: {cls.description}" + (f" ({version})" if version else ""))
+        for line in cls.info():
+            print(f"{'':>10}{line}")
+    return EXIT_CHECK if missing else EXIT_OK
+
+
+def cmd_list(args) -> int:
+    """The shipped scenes, campaigns and baselines, by name."""
+    from beadcol.shipped import KINDS, names
+
+    for kind in KINDS:
+        print(f"{kind}s: {', '.join(names(kind))}")
+    return EXIT_OK
+
+
+def cmd_copy(args) -> int:
+    """Copy shipped files into a folder, to edit."""
+    from beadcol.shipped import copy
+
+    for name in args.names:
+        print(f"wrote {copy(name, Path(args.to))}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="beadcol", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = sub.add_parser("run", help="run one scene on one or more engines")
+    p.add_argument("scene", help="a scene file, or the name of a shipped scene")
+    p.add_argument("--engine", action="append", default=[],
+                   help="an engine (beadcol info lists them; default: the first)")  # fmt: skip
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    p.add_argument("--out", help="result CSV (default SCENE_results.csv)")
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("compare", help="all engines on one scene and their agreement")
+    p.add_argument("scene", help="a scene file, or the name of a shipped scene")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    p.add_argument("--out", help="output folder (default SCENE_compare)")
+    p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("sweep", help="run a campaign (resumable: only missing cases run)")
+    p.add_argument("campaign", help="a campaign file, or the name of a shipped campaign")
+    p.add_argument("--out", required=True, help="results folder")
+    p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", help="address of a Dask scheduler (tcp://host:8786)")
+    p.add_argument("--retry-failed", action="store_true", help="rerun the failed cases too")
+    p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("report", help="tables (CSV) and figures (PNG) from a campaign folder")
+    p.add_argument("folder")
+    p.set_defaults(func=cmd_report)
+    p = sub.add_parser("regress", help="rerun a campaign against a baseline of a reference code")
+    p.add_argument("campaign", help="a campaign file, or the name of a shipped campaign")
+    p.add_argument("--baseline", required=True, help="baseline CSV (or a shipped name)")
+    p.add_argument("--reference", help="with --update: the reference engine (default: the "
+                   "campaign's only external engine)")  # fmt: skip
+    p.add_argument("--out", help="results folder (default regress_NAME)")
+    p.add_argument("--workers", type=int)
+    p.add_argument("--scheduler")
+    p.add_argument("--update", action="store_true", help="write the baseline from this run")
+    p.set_defaults(func=cmd_regress)
+    p = sub.add_parser("bench", help="error against run time, stability suite, speed")
+    p.add_argument("--out", default="results/bench", help="output folder")
+    p.add_argument("--quick", action="store_true", help="small sizes (a smoke run)")
+    p.add_argument("--only", action="append", choices=STUDIES, help="run only this study")
+    p.set_defaults(func=cmd_bench)
+    p = sub.add_parser("info", help="the engines: versions, availability, LAMMPS' styles")
+    p.set_defaults(func=cmd_info)
+    p = sub.add_parser("list", help="the shipped scenes, campaigns and baselines")
+    p.set_defaults(func=cmd_list)
+    p = sub.add_parser("copy", help="copy shipped scenes or campaigns into a folder to edit")
+    p.add_argument("names", nargs="+", metavar="NAME")
+    p.add_argument("--to", default=".", help="folder (default: the current one)")
+    p.set_defaults(func=cmd_copy)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except SceneError as err:
+        print(f"beadcol: {err}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

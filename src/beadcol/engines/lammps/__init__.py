@@ -1,0 +1,206 @@
+"""LAMMPS as an engine: coefficients, decks from the templates, in-process runs, extraction.
+
+Only numbers the harness computed and enumerated choices reach a deck; no text of a scene
+file is ever pasted into LAMMPS input.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import sys
+import time
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+from beadcol.engines.base import Engine, Outcome
+from beadcol.engines.lammps.deck import PAIR_STYLES, Deck, lammps_coefficients, render
+from beadcol.model.response import response_from_samples
+from beadcol.scene import OptionSection, Scene
+
+__all__ = ["PAIR_STYLES", "Deck", "LammpsEngine", "lammps_coefficients", "render"]
+REQUIRED_STYLES = (("pair", "granular"), ("pair", "gran/hertz/history"), ("fix", "wall/gran"))
+
+
+class LammpsUnavailable(RuntimeError):
+    """LAMMPS or a GRANULAR style it needs is missing."""
+
+
+@cache
+def lammps_module():
+    """The ``lammps`` module, with the MPI library of the environment loaded first."""
+    lib = Path(sys.prefix) / "lib" / "libmpi.so.12"
+    if lib.exists():
+        ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
+    try:
+        import lammps
+    except ImportError as err:
+        raise LammpsUnavailable(f"the lammps Python module is not installed ({err})") from None
+    return lammps
+
+
+def new_instance(log: str | Path | None = None):
+    """A LAMMPS instance writing its log to ``log`` (or nowhere)."""
+    lammps = lammps_module()
+    args = ["-screen", "none", "-nocite", "-log", str(log) if log else "none"]
+    return lammps.lammps(cmdargs=args)
+
+
+@cache
+def lammps_info() -> dict:
+    """LAMMPS version and which of the GRANULAR styles the harness needs exist."""
+    lmp = new_instance()
+    try:
+        styles = {f"{c} {n}": bool(lmp.has_style(c, n)) for c, n in REQUIRED_STYLES}
+        return {"version": str(lmp.version()), "styles": styles}
+    finally:
+        lmp.close()
+
+
+def check_lammps() -> str:
+    """The LAMMPS version; raises LammpsUnavailable when a needed style is missing."""
+    info = lammps_info()
+    missing = [name for name, ok in info["styles"].items() if not ok]
+    if missing:
+        raise LammpsUnavailable(f"LAMMPS {info['version']} lacks {', '.join(missing)}")
+    return info["version"]
+
+
+def _error_line(err: Exception, log: Path) -> str:
+    """LAMMPS' own ERROR line: from the exception, else from the log."""
+    text = str(err).strip()
+    if "ERROR" not in text and log.exists():
+        found = [ln for ln in log.read_text(errors="replace").splitlines() if "ERROR" in ln]
+        text = found[-1] if found else text
+    return " ".join(text.split())
+
+
+def open_deck(deck: Deck, log: Path):
+    """A LAMMPS instance with the deck's set-up done (everything before its run)."""
+    lmp = new_instance(log)
+    try:
+        lmp.commands_string(deck.setup)
+    except Exception:
+        lmp.close()
+        raise
+    return lmp
+
+
+def recorded(lmp, name: str, n: int) -> np.ndarray:
+    """A height (m) the deck recorded at steps 0..n-1 (``zrecord`` top bead, ``zbelow``)."""
+    lammps = lammps_module()
+    z = np.array(lmp.numpy.extract_variable(name, vartype=lammps.LMP_VAR_VECTOR))
+    if z.size != n:
+        raise RuntimeError(f"LAMMPS recorded {z.size} samples of {name}, expected {n}")
+    return z
+
+
+def _health(z: np.ndarray, below: np.ndarray | None, radius: float, drive, dt: float) -> str:
+    """What makes LAMMPS' recorded run untrustworthy ('' when nothing does).
+
+    LAMMPS integrates absolute heights: when the drive moves a bead by less than the spacing
+    of doubles at the top's height in one step, x + v dt rounds back to x and the motion is
+    lost. And it has no check of its own for an overlap beyond the bead radius.
+    """
+    step = drive.amplitude * drive.omega * dt
+    spacing = float(np.spacing(np.max(np.abs(z))))
+    if step < 10 * spacing:
+        return (
+            f"the drive moves the beads by {step:.3g} m per step, below ten times the spacing "
+            f"{spacing:.3g} m of doubles at the top's height: lost to round-off"
+        )
+    if below is not None and np.max(2 * radius - (z - below)) > radius:
+        return "the top contact's overlap exceeded the bead radius"
+    return ""
+
+
+class LammpsEngine(Engine):
+    """LAMMPS' GRANULAR package through its Python module, in the harness' process.
+
+    The deck is rendered from the templates beside this module (``deck.render``); the top
+    bead's z is recorded every step and measured by the same code as the native engine.
+    """
+
+    name = "lammps"
+    description = "LAMMPS (GRANULAR package) through its Python module"
+    scheme = "velocity-verlet-lammps"
+    external = True
+    options = OptionSection("lammps", {"pair_style": PAIR_STYLES[0]},
+                            {"pair_style": PAIR_STYLES}, in_scene_id=True)  # fmt: skip
+    columns = ("lammps_version", "pair_style")
+
+    @classmethod
+    def version(cls) -> str:
+        """LAMMPS' version date, as the library reports it."""
+        return lammps_info()["version"]
+
+    @classmethod
+    def unavailable(cls) -> str:
+        """Why LAMMPS cannot run: the module or a needed style missing ('' if it can)."""
+        try:
+            check_lammps()
+        except LammpsUnavailable as err:
+            return str(err)
+        return ""
+
+    @classmethod
+    def info(cls) -> list[str]:
+        """The GRANULAR styles the decks need, present or missing."""
+        styles = lammps_info()["styles"]
+        return [f"{style:24} {'yes' if ok else 'MISSING'}" for style, ok in styles.items()]
+
+    def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
+        """One row, and the top bead's z(t) when the scene asks for it."""
+        row = self.row(scene)
+        row["pair_style"] = self.options_of(scene)["pair_style"]
+        row["lammps_version"] = row["engine_version"] = self.version()
+        start = time.perf_counter()
+        workdir = Path(workdir) / f"lammps_{scene.scene_id}"
+        log = workdir / "log.lammps"
+
+        def failed(reason: str) -> Outcome:
+            row["wall_time_s"] = time.perf_counter() - start
+            return self.failed(row, reason)
+
+        try:
+            deck = render(scene, workdir)
+        except ValueError as err:
+            return failed(str(err))
+        row["dt"], row["steps"] = deck.dt, deck.steps
+        lmp = None
+        try:
+            lmp = open_deck(deck, log)
+            lmp.command(deck.run)
+            z = recorded(lmp, "zrecord", deck.steps + 1)
+            below = recorded(lmp, "zbelow", deck.steps + 1) if deck.below_id else None
+        except Exception as err:  # noqa: BLE001 - a LAMMPS error is a failed row
+            return failed(f"LAMMPS: {_error_line(err, log)} (deck {deck.path})")
+        finally:
+            if lmp is not None:
+                lmp.close()
+        row["wall_time_s"] = time.perf_counter() - start
+        if not np.all(np.isfinite(z)):
+            return self.failed(row, f"LAMMPS: non-finite positions (deck {deck.path})")
+        col, drv, run = scene.column, scene.drive, scene.run
+        n0 = deck.first_measured
+        trouble = _health(z, below, col.radius, drv, deck.dt)
+        if trouble:
+            return self.failed(row, f"LAMMPS: {trouble} (deck {deck.path})")
+        if run.response:
+            u = z[n0:] - col.rest_heights(drv.kind)[-1]
+            rr, phase, spread = response_from_samples(
+                u, n0, deck.dt, drv.omega, drv.phase, drv.amplitude, run.window
+            )
+            row.update(reciprocal_response=rr, response_phase=phase, response_spread=spread)
+        if run.separation:
+            t = np.arange(n0, deck.steps + 1) * deck.dt
+            if below is None:  # one bead on the wall
+                xi = col.radius - (z[n0:] - drv.amplitude * np.cos(drv.omega * t + drv.phase))
+            else:
+                xi = 2 * col.radius - (z[n0:] - below[n0:])
+            opened = np.flatnonzero(xi <= 0.0)
+            row["separated"] = bool(opened.size)
+            row["separation_time"] = t[opened[0]] if opened.size else math.nan
+        return Outcome(row, z if run.trajectory else None)

@@ -1,0 +1,145 @@
+"""LAMMPS decks: coefficients equal to the native law, data file and deck from the templates.
+
+Only numbers the harness computed and enumerated choices reach a deck; no text of a scene
+file is ever pasted into LAMMPS input.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from beadcol.model.solver import schedule
+from beadcol.scene import Scene
+
+TEMPLATES = Path(str(resources.files(__package__) / "templates"))
+PAIR_STYLES = ("granular", "gran/hertz/history")
+SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")
+PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")
+
+
+def pair_style(scene: Scene) -> str:
+    """The scene's ``[lammps] pair_style``."""
+    return scene.options.get("lammps", {}).get("pair_style", PAIR_STYLES[0])
+
+
+def lammps_coefficients(scene: Scene) -> dict:
+    """LAMMPS kn and damping coefficients equal to the native contact laws.
+
+    LAMMPS: F = sqrt(R_eff) (kn xi^1.5 + gamma m_eff dxi/dt sqrt(xi)). Native: the prefactor
+    c (sqrt(R) for pairs, sqrt(2R) for the wall) times (mu xi^1.5 + alpha dxi/dt sqrt(xi)).
+    Pairs: R_eff = R/2, m_eff = m/2; wall: R_eff = R, m_eff = m.
+    """
+    col = scene.column
+    c = col.contact_prefactors(scene.drive.kind)
+    m, r = col.mass, col.radius
+    out = {}
+    for name, prefactor, r_eff, m_eff in (("pair", c[-1], r / 2, m / 2), ("wall", c[0], r, m)):
+        out[f"k_{name}"] = prefactor * col.mu / math.sqrt(r_eff)
+        out[f"gamma_{name}"] = prefactor * col.alpha / (math.sqrt(r_eff) * m_eff)
+    return out
+
+
+def _number(x: float) -> str:
+    if not math.isfinite(x):
+        raise ValueError(f"non-finite number {x!r} for a LAMMPS deck")
+    return repr(float(x))
+
+
+@dataclass
+class Deck:
+    """A rendered deck: the set-up commands, the run command, and the files written."""
+
+    setup: str
+    run: str
+    path: Path
+    data_path: Path
+    steps: int
+    first_measured: int
+    dt: float
+    below_id: int  # atom below the top bead, 0 for the wall
+
+
+def wiggle_origin(scene: Scene, dt: float) -> int:
+    """Step origin of ``wiggle`` making the wall follow A cos(omega t + phase)."""
+    shift = (scene.drive.phase + math.pi) / (scene.drive.omega * dt)
+    steps, per_period = round(shift), round(scene.drive.period / dt)
+    if abs(shift - steps) > 1e-6 or abs(scene.drive.period / dt - per_period) > 1e-6:
+        raise ValueError(
+            "the wall drive needs (phase + pi) / (omega dt) and the period / dt to be whole "
+            'numbers of steps (use dt = "auto")'
+        )
+    return (-steps) % per_period
+
+
+def render(scene: Scene, workdir: Path) -> Deck:
+    """Write the scene's data file and deck into workdir."""
+    col, drv, run = scene.column, scene.drive, scene.run
+    workdir = Path(workdir).resolve()
+    if not SAFE_PATH.match(str(workdir)):
+        raise ValueError(f"LAMMPS work folder {workdir} has characters outside [A-Za-z0-9_./+-]")
+    workdir.mkdir(parents=True, exist_ok=True)
+    dt, _, _, n_trans, n_end = schedule(col, drv, run)
+    wall = drv.kind == "wall"
+    damped = col.alpha > 0
+    if wall and drv.ramp_periods > 0:
+        raise ValueError(
+            "LAMMPS' wall wiggle cannot ramp the amplitude: set drive.ramp_periods = 0"
+        )
+    t_ramp = drv.ramp_periods * drv.period
+    ramp0 = 0.0 if t_ramp > 0 else 1.0
+    z_start = drv.amplitude * ramp0 * math.cos(drv.phase)
+    heights = col.rest_heights(drv.kind) + z_start
+    atoms = heights[1:] if wall else heights
+    types = np.ones(atoms.size, int) if wall else np.r_[1, np.full(col.n_beads, 2)]
+    d, side = _number(2 * col.radius), _number(6 * col.radius)
+    zlo, zhi = heights[0] - 4 * col.radius - 2 * drv.amplitude, heights[-1] + 4 * col.radius
+    lines = [
+        "beadcol column", "", f"{atoms.size} atoms", f"{types.max()} atom types",
+        f"-{side} {side} xlo xhi", f"-{side} {side} ylo yhi",
+        f"{_number(zlo)} {_number(zhi)} zlo zhi", "", "Atoms # sphere", "",
+    ]  # fmt: skip
+    rho = _number(col.density)
+    lines += [f"{i + 1} {t} {d} {rho} 0.0 0.0 {_number(z)}" for i, (t, z) in
+              enumerate(zip(types, atoms, strict=True))]  # fmt: skip
+    data_path = workdir / "column.data"
+    data_path.write_text("\n".join(lines) + "\n")
+    values = {
+        "n_beads": str(col.n_beads), "scene_id": scene.scene_id, "data_file": str(data_path),
+        "mass": _number(col.mass), "gravity": _number(col.gravity), "dt": _number(dt),
+        "amplitude": _number(drv.amplitude), "omega": _number(drv.omega),
+        "phase": _number(drv.phase), "z_start": _number(z_start), "t_ramp": _number(t_ramp),
+        "period": _number(drv.period), "wall_lo": _number(-drv.amplitude),
+        "skin": _number(0.2 * col.radius), "steps": str(n_end),
+        "top_id": str(atoms.size), "below_id": str(atoms.size - 1),
+        "limit_damping": " limit_damping" if (damped and col.clip_attractive) else "",
+    }  # fmt: skip
+    values.update({k: _number(v) for k, v in lammps_coefficients(scene).items()})
+    values["gamma_wall_classic"] = values["gamma_wall"] if damped else "1e-300"
+    if wall:
+        values["wiggle_origin"] = str(wiggle_origin(scene, dt))
+    flags = {"granular": pair_style(scene) == "granular", "damped": damped, "ramp": t_ramp > 0,
+             "below": run.separation and atoms.size > 1}  # fmt: skip
+    flags["classic"] = not flags["granular"]
+    text = _fill(TEMPLATES / ("wall_column.lmp" if wall else "bead_column.lmp"), flags, values)
+    path = workdir / "in.lmp"
+    path.write_text(text)
+    setup, _, run_part = text.partition("# --- run ---\n")
+    below = atoms.size - 1 if flags["below"] else 0
+    return Deck(setup, run_part.strip(), path, data_path, n_end, n_trans, dt, below)
+
+
+def _fill(template: Path, flags: dict, values: dict) -> str:
+    out = []
+    for line in template.read_text().splitlines():
+        if line.startswith("?"):
+            cond, _, line = line[1:].partition(" ")
+            if not all(not flags[f[1:]] if f[0] == "!" else flags[f] for f in cond.split("&")):
+                continue
+        out.append(PLACEHOLDER.sub(lambda m: values[m.group(1)], line))
+    return "\n".join(out) + "\n"

@@ -1,0 +1,38 @@
+"""The linear engine: the exact discrete linear response of the finite column."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from beadcol.engines.base import Engine, Outcome, Row
+from beadcol.model import linear
+from beadcol.scene import Scene
+
+
+def linear_criterion(row: Row) -> Row:
+    """Separation as the linear criterion predicts it: Gamma >= |R^-1|."""
+    row["separated"] = bool(row["Gamma"] >= row["reciprocal_response"])
+    row["response_spread"] = 0.0
+    return row
+
+
+class LinearEngine(Engine):
+    """The column linearised about rest: R^-1 at the drive frequency, exact at small A0."""
+
+    name = "linear"
+    description = "discrete linear response of the finite column (exact for vanishing amplitude)"
+    time_domain = False
+    model = "linear"
+
+    def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
+        """R^-1 and phase at the scene's omega."""
+        row = self.row(scene)
+        start = time.perf_counter()
+        omega = np.array([scene.drive.omega])
+        h = linear.top_response(scene.column, scene.drive.kind, omega)[0]
+        row["reciprocal_response"], row["response_phase"] = 1.0 / abs(h), float(np.angle(h))
+        row["wall_time_s"] = time.perf_counter() - start
+        return Outcome(linear_criterion(row), None)

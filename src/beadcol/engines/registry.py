@@ -1,0 +1,95 @@
+"""The engine registry: built-in engines, plug-ins from entry points, classes from Python."""
+
+from __future__ import annotations
+
+import importlib
+from functools import cache
+from importlib import metadata
+
+from beadcol.engines.base import Engine
+from beadcol.scene import OptionSection, SceneError
+
+ENTRY_POINT_GROUP = "beadcol.engines"
+# The built-in engines, as "module:class" (imported when first asked for).
+BUILTIN = {
+    "native": "beadcol.engines.native:NativeEngine",
+    "lammps": "beadcol.engines.lammps:LammpsEngine",
+    "linear": "beadcol.engines.linear:LinearEngine",
+    "bessel": "beadcol.engines.bessel:BesselEngine",
+}
+_registered: dict[str, type[Engine]] = {}
+
+
+def _load(target: str, where: str) -> type[Engine]:
+    module, _, attr = target.partition(":")
+    try:
+        cls = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as err:
+        raise SceneError(f"{where}: cannot load engine {target!r}: {err}") from None
+    if not (isinstance(cls, type) and issubclass(cls, Engine)) or not cls.name:
+        raise SceneError(f"{where}: {target!r} is not a named beadcol Engine subclass")
+    return cls
+
+
+@cache
+def _plugins() -> dict[str, str]:
+    """Entry points of other packages: engine name -> "module:class"."""
+    return {ep.name: ep.value for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def names() -> list[str]:
+    """Every engine name: built-ins, then plug-ins, then classes registered from Python."""
+    out = list(BUILTIN)
+    out += [n for n in _plugins() if n not in out]
+    return out + [n for n in _registered if n not in out]
+
+
+def register(cls: type[Engine]) -> type[Engine]:
+    """Make an Engine subclass known by its name (usable as a class decorator)."""
+    if not (isinstance(cls, type) and issubclass(cls, Engine)) or not cls.name:
+        raise TypeError(f"{cls!r} is not a named beadcol Engine subclass")
+    _registered[cls.name] = cls
+    return cls
+
+
+@cache
+def _by_name(name: str) -> type[Engine]:
+    if name in _registered:
+        return _registered[name]
+    if name in BUILTIN:
+        return _load(BUILTIN[name], "engine")
+    if name in _plugins():
+        return _load(_plugins()[name], f"entry point {ENTRY_POINT_GROUP}")
+    if ":" in name:  # "module:class" of an engine a worker process has not registered
+        return _load(name, "engine")
+    raise SceneError(f"--engine: unknown engine {name!r} (known: {', '.join(names())})")
+
+
+def get(engine: str | type[Engine]) -> type[Engine]:
+    """The engine class of a name, a "module:class" path, or a class."""
+    if isinstance(engine, type):
+        return register(engine)
+    if engine in _registered:
+        return _registered[engine]
+    return _by_name(engine)
+
+
+def path_of(engine: str | type[Engine]) -> str:
+    """What a fresh process needs to find the engine: its name, or "module:class"."""
+    cls = get(engine)
+    if cls.name in BUILTIN or cls.name in _plugins():
+        return cls.name
+    return f"{cls.__module__}:{cls.__qualname__}"
+
+
+def option_sections() -> list[OptionSection]:
+    """The scene sections of every engine that has one (engines that fail to load: none)."""
+    out = []
+    for name in names():
+        try:
+            cls = get(name)
+        except SceneError:
+            continue
+        if cls.options is not None:
+            out.append(cls.options)
+    return out

@@ -1,0 +1,214 @@
+"""Continuum (Bessel) linear response of the shaken bead column, undamped and damped."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.special import gamma as gamma_fn
+from scipy.special import jv
+
+from beadcol.model.params import gamma_squared
+
+_NU = -0.4  # Bessel order -2/5
+_G35 = gamma_fn(0.6)
+_Z_PER_OMEGA = 0.4 * math.sqrt(6.0)  # undamped Bessel argument z = (2/5) sqrt(6) Omega
+_SERIES_RADIUS = 1.0  # |q| below which the power series is used
+_SERIES_TERMS = 30
+
+
+def _q(Omega, b):
+    """q = z^2/4 = (6/25) Omega^2 / (1 + i (2/3) b Omega) (dimensionless, complex)."""
+    Omega = np.asarray(Omega, dtype=complex)
+    return 0.24 * Omega**2 / (1.0 + 1j * (2.0 / 3.0) * b * Omega)
+
+
+def _entire(q):
+    """Gamma(3/5) (z/2)^(2/5) J_(-2/5)(z) as a function of q = z^2/4 (entire in q)."""
+    q = np.asarray(q, dtype=complex)
+    out = np.empty_like(q)
+    small = np.abs(q) < _SERIES_RADIUS
+    # Power series: sum_m (-q)^m Gamma(3/5) / (m! Gamma(m + 3/5)).
+    qs = q[small]
+    term = np.ones_like(qs)
+    total = np.ones_like(qs)
+    for m in range(1, _SERIES_TERMS):
+        term = term * (-qs) / (m * (m - 0.4))
+        total = total + term
+    out[small] = total
+    # Bessel function: principal sqrt gives Re(z/2) >= 0, and scipy's principal branch of
+    # J_nu(z) = (z/2)^nu * entire(z^2), so (z/2)^(2/5) (principal) cancels it exactly.
+    half_z = np.sqrt(q[~small])
+    out[~small] = _G35 * half_z**0.4 * jv(_NU, 2.0 * half_z)
+    return out
+
+
+def reciprocal_response(Omega, b=0.0):
+    """Reciprocal linear response R^{-1} = Z_0 / Z_N of the continuum column.
+
+    R^{-1}(Omega; b) = Gamma(3/5) (z/2)^(2/5) J_(-2/5)(z), z = (6/5) k,
+    k^2 = (2/3) Omega^2 / (1 + i (2/3) b Omega); time dependence exp(+i Omega tau).
+
+    Parameters
+    ----------
+    Omega : float or array_like
+        Dimensionless drive frequency omega T.
+    b : float or array_like, optional
+        Dimensionless damping beta / (kappa T); 0 is the paper's undamped case.
+
+    Returns
+    -------
+    complex or ndarray of complex
+        R^{-1}; the top bead's complex amplitude is Z_N = Z_0 / R^{-1}.
+        Real (to round-off) for b = 0.
+    """
+    out = _entire(_q(Omega, b))
+    return out[()] if out.ndim == 0 else out
+
+
+def response_phase(Omega, b=0.0):
+    """Phase (rad) of the top bead relative to the drive, -arg R^{-1}(Omega; b).
+
+    Parameters
+    ----------
+    Omega : float or array_like
+        Dimensionless drive frequency.
+    b : float or array_like, optional
+        Dimensionless damping.
+
+    Returns
+    -------
+    float or ndarray
+        Phase in (-pi, pi]; negative means the top lags the drive.
+    """
+    return -np.angle(reciprocal_response(Omega, b))
+
+
+def _undamped_of_z(z):
+    """Real undamped R^{-1} as a function of the Bessel argument z > 0."""
+    return _G35 * (0.5 * z) ** 0.4 * jv(_NU, z)
+
+
+def _bessel_zeros(order, n, lower=0.0):
+    """First n positive zeros of J_order above `lower`, by grid scan and brentq."""
+    zeros = []
+    step = 0.05
+    a = max(lower, 0.0) + 1e-9
+    fa = jv(order, a)
+    while len(zeros) < n:
+        c = a + step
+        fc = jv(order, c)
+        if fa == 0.0:
+            zeros.append(a)
+        elif fa * fc < 0.0:
+            zeros.append(brentq(lambda s: jv(order, s), a, c, xtol=1e-15, rtol=1e-15))
+        a, fa = c, fc
+    return np.array(zeros[:n])
+
+
+def resonances(n):
+    """First n resonances Omega_k (zeros of the undamped R^{-1}), Omega_1 = 1.7870817497.
+
+    Parameters
+    ----------
+    n : int
+        Number of resonances.
+
+    Returns
+    -------
+    ndarray
+        Omega_k, k = 1..n (dimensionless), to about 1e-15 relative.
+    """
+    return _bessel_zeros(_NU, n) / _Z_PER_OMEGA
+
+
+def extrema(n):
+    """First n local extrema of the undamped R^{-1}, extremum k between resonances k and k+1.
+
+    d/dz [z^(2/5) J_(-2/5)(z)] = -z^(2/5) J_(3/5)(z), so the extrema are the zeros of
+    J_(3/5), which interlace those of J_(-2/5) (none below the first resonance).
+
+    Parameters
+    ----------
+    n : int
+        Number of extrema.
+
+    Returns
+    -------
+    Omega : ndarray
+        Positions (dimensionless), k = 1..n.
+    value : ndarray
+        R^{-1} there: a negative minimum for k = 1 (-0.7977), then alternately positive
+        maxima and negative minima of decreasing modulus.
+    """
+    z_res = _bessel_zeros(_NU, n + 1)
+    z_ext = np.array(
+        [
+            brentq(lambda s: jv(_NU + 1.0, s), z_res[k], z_res[k + 1], xtol=1e-15, rtol=1e-15)
+            for k in range(n)
+        ]
+    )
+    return z_ext / _Z_PER_OMEGA, _undamped_of_z(z_ext)
+
+
+def small_omega_series(Omega):
+    """Small-frequency expansion 1 - (2/5) Omega^2 + (3/100) Omega^4 of the undamped R^{-1}.
+
+    Parameters
+    ----------
+    Omega : float or array_like
+        Dimensionless frequency.
+
+    Returns
+    -------
+    float or ndarray
+        The series; its error is O(Omega^6).
+    """
+    Omega = np.asarray(Omega, dtype=float)
+    out = 1.0 - 0.4 * Omega**2 + 0.03 * Omega**4
+    return out[()] if out.ndim == 0 else out
+
+
+def critical_amplitude(omega, length, kappa, gravity=9.81):
+    """Corrected critical drive amplitude A0_c = g/omega^2 - (2/5) gamma^2 (m).
+
+    The paper's small-frequency result with its missing factor g restored.
+
+    Parameters
+    ----------
+    omega : float or array_like
+        Drive angular frequency (rad/s).
+    length : float
+        Column length L (m).
+    kappa : float
+        Continuum elastic constant (m^2/s^2).
+    gravity : float, optional
+        g (m/s^2).
+
+    Returns
+    -------
+    float or ndarray
+        A0_c (m).
+    """
+    omega = np.asarray(omega, dtype=float)
+    out = gravity / omega**2 - 0.4 * gamma_squared(length, kappa, gravity)
+    return out[()] if out.ndim == 0 else out
+
+
+def critical_Gamma(Omega, b=0.0):
+    """The paper's critical drive Gamma_c = A0_c omega^2 / g = |R^{-1}(Omega; b)|.
+
+    Parameters
+    ----------
+    Omega : float or array_like
+        Dimensionless drive frequency.
+    b : float or array_like, optional
+        Dimensionless damping.
+
+    Returns
+    -------
+    float or ndarray
+        Gamma_c (dimensionless).
+    """
+    return np.abs(reciprocal_response(Omega, b))

@@ -1,0 +1,204 @@
+"""The report's tables: reading results.csv, the results, agreement, summary and onset tables."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from beadcol.report.agreement import agreement, declared, order, tolerance
+from beadcol.scene import SceneError
+
+MODEL_COLUMNS = ["model", "scheme"]
+# report_results.csv: the main columns, then the onset columns when present.
+MAIN_COLUMNS = [
+    "case", "engine", "status", "n_beads", "drive_kind", "Omega", "b", "Gamma", "amplitude",
+    "reciprocal_response", "response_phase", "response_spread", "dt", "steps", "wall_time_s",
+    "engine_version", "message",
+]  # fmt: skip
+ONSET_COLUMNS = [
+    "Gamma_c", "Gamma_c_lo", "Gamma_c_hi", "Gamma_c_linear", "Gamma_c_theory",
+    "onset_tolerance", "onset_amplitude", "amplitude_over_gamma_squared", "gamma_squared",
+    "separated_below_one",
+]  # fmt: skip
+SCENE_COLUMNS = ["case", "Omega", "b", "n_beads", "drive_kind", "Gamma", "amplitude"]
+AGREEMENT_COLUMNS = SCENE_COLUMNS + [
+    "scene_id", "engine_a", "engine_b", "reciprocal_response_a", "reciprocal_response_b",
+    "relative_difference", "phase_difference_rad", "scaled_error", "tolerance_rtol",
+    "tolerance_atol", "passed", "relation", "what_differs", "window_spread",
+]  # fmt: skip
+SUMMARY_COLUMNS = [
+    "engine_a", "engine_b", "cases", "compared", "passed", "failed", "not_compared",
+    "worst_scaled_error", "worst_case", "worst_abs_relative_difference",
+    "worst_abs_phase_difference_rad", "tolerance_rtol", "tolerance_atol", "what_differs",
+]  # fmt: skip
+ONSET_TABLE_COLUMNS = [
+    "case", "Omega", "b", "n_beads", "drive_kind", "engine", "status", "Gamma_c",
+    "Gamma_c_lo", "Gamma_c_hi", "bracket", "Gamma_c_linear", "Gamma_c_theory",
+    "relative_difference_to_linear", "relative_difference_to_theory", "onset_amplitude",
+    "amplitude_over_gamma_squared", "regime", "separated_below_one", "message",
+]  # fmt: skip
+
+# Onset amplitude over gamma^2 (the static compression scale) above which the onset is in
+# the finite-amplitude regime, where the linear criterion Gamma_c = |R^-1| need not hold.
+FINITE_AMPLITUDE = 0.1
+
+
+# --- reading ------------------------------------------------------------------------------
+
+
+def _b_key(b) -> float:
+    """b rounded to 10 significant digits, so that one damping value is one group."""
+    return float(f"{b:.10g}") if np.isfinite(b) else math.nan
+
+
+def read_results(path: str | Path) -> pd.DataFrame:
+    """results.csv, through ``read_frame``; a missing or unreadable file is a SceneError."""
+    try:
+        frame = pd.read_csv(path)
+    except FileNotFoundError:
+        raise SceneError(f"{path}: missing (run beadcol sweep with --out on this folder)") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        raise SceneError(f"{path}: not a results table: {err}") from None
+    if "engine" not in frame.columns or "status" not in frame.columns:
+        raise SceneError(f"{path}: not a results table (no engine and status columns)")
+    return read_frame(frame)
+
+
+def read_frame(frame: pd.DataFrame) -> pd.DataFrame:
+    """Result rows with every column the report uses (missing ones empty), types tidied."""
+    frame = frame.copy()
+    for col in MAIN_COLUMNS + ["scene_id", *MODEL_COLUMNS]:
+        if col not in frame.columns:
+            frame[col] = math.nan
+    numeric = ["n_beads", "Omega", "b", "Gamma", "amplitude", "reciprocal_response",
+               "response_phase", "response_spread", "dt", "steps", "wall_time_s"]  # fmt: skip
+    numeric += [c for c in ONSET_COLUMNS if c in frame.columns and c != "separated_below_one"]
+    for col in numeric:
+        frame[col] = pd.to_numeric(frame[col], errors="coerce")
+    if "lammps_version" in frame.columns:  # results of beadcol 0.1
+        frame["engine_version"] = frame.engine_version.fillna(frame.lammps_version)
+    for col in ("case", "engine", "status", "drive_kind", "engine_version", "message"):
+        values = frame[col].astype(object)
+        frame[col] = values.where(values.notna(), "").astype(str)
+    kinds = [declared(r) for r in frame[["engine", *MODEL_COLUMNS]].to_dict("records")]
+    for col in MODEL_COLUMNS:
+        frame[col] = [d[col] for d in kinds]
+    frame.loc[frame.drive_kind == "", "drive_kind"] = "bead"
+    if frame.case.eq("").all():
+        frame["case"] = [f"row {i}" for i in range(len(frame))]
+    ids = frame.scene_id.astype(object)
+    frame["scene_id"] = ids.where(ids.notna() & (ids.astype(str) != ""), "case " + frame.case)
+    frame["b_key"] = frame.b.map(_b_key)
+    return frame
+
+
+def _ok(frame: pd.DataFrame, column: str | None = None) -> pd.DataFrame:
+    """The rows that succeeded (and have a finite ``column``)."""
+    keep = frame.status == "ok"
+    if column is not None:
+        keep &= np.isfinite(frame[column].astype(float))
+    return frame[keep]
+
+
+def engines_of(frame: pd.DataFrame) -> list[str]:
+    """The engines of a frame, in pair order (a reference after what it is compared with)."""
+    first = frame.drop_duplicates("engine")
+    return [r["engine"] for r in sorted(first.to_dict("records"), key=order)]
+
+
+def time_domain(frame: pd.DataFrame) -> list[str]:
+    """The engines of a frame that integrate the discrete column in time."""
+    return [e for e in engines_of(frame) if (frame.engine == e).any()
+            and frame.loc[frame.engine == e, "model"].iloc[0] == "discrete"]  # fmt: skip
+
+
+# --- tables -------------------------------------------------------------------------------
+
+
+def results_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """report_results.csv: the main columns (and the onset ones), one row per case/engine."""
+    cols = MAIN_COLUMNS + [c for c in ONSET_COLUMNS if c in frame.columns]
+    return frame[cols].reset_index(drop=True)
+
+
+def agreement_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """agreement.csv: ``compare.agreement`` of every scene, with the scene's coordinates."""
+    parts = []
+    for _, scene in frame.groupby("scene_id", sort=False):
+        rows = scene.to_dict("records")
+        table = agreement(rows)
+        if len(table):
+            first = rows[0]
+            for col in SCENE_COLUMNS:
+                table[col] = first[col]
+            parts.append(table[AGREEMENT_COLUMNS])
+    if not parts:
+        return pd.DataFrame(columns=AGREEMENT_COLUMNS)
+    return pd.concat(parts, ignore_index=True)
+
+
+def _nanmax_abs(values) -> float:
+    values = np.abs(np.asarray(values, dtype=float))
+    values = values[~np.isnan(values)]
+    return float(values.max()) if values.size else math.nan
+
+
+def summary_table(frame: pd.DataFrame, table: pd.DataFrame) -> pd.DataFrame:
+    """agreement_summary.csv: per pair of engines present, how many scenes, passed, worst."""
+    engines = engines_of(frame)
+    by_scene = {sid: set(s.engine) for sid, s in frame.groupby("scene_id", sort=False)}
+    out = []
+    for i, a in enumerate(engines):
+        for b in engines[i + 1 :]:
+            cases = sum(a in e and b in e for e in by_scene.values())
+            if not cases:
+                continue
+            pair = table[(table.engine_a == a) & (table.engine_b == b)]
+            scaled = pair.scaled_error.astype(float)
+            worst = pair.loc[scaled.idxmax()] if scaled.notna().any() else None
+            rtol, atol, what = tolerance(_first(frame, a), _first(frame, b))
+            out.append({
+                "engine_a": a, "engine_b": b, "cases": cases, "compared": len(pair),
+                "passed": int(pair.passed.astype(bool).sum()),
+                "failed": int((~pair.passed.astype(bool)).sum()),
+                "not_compared": cases - len(pair),
+                "worst_scaled_error": math.nan if worst is None else float(worst.scaled_error),
+                "worst_case": "" if worst is None else worst.case,
+                "worst_abs_relative_difference": _nanmax_abs(pair.relative_difference),
+                "worst_abs_phase_difference_rad": _nanmax_abs(pair.phase_difference_rad),
+                "tolerance_rtol": rtol, "tolerance_atol": atol, "what_differs": what,
+            })  # fmt: skip
+    return pd.DataFrame(out, columns=SUMMARY_COLUMNS)
+
+
+def regime(amplitude_over_gamma_squared: float, threshold: float = FINITE_AMPLITUDE) -> str:
+    """'small amplitude', 'finite amplitude' (A0_c / gamma^2 > threshold), or '' if unknown."""
+    x = float(amplitude_over_gamma_squared)
+    if not np.isfinite(x):
+        return ""
+    return "finite amplitude" if x > threshold else "small amplitude"
+
+
+def _relative(a: pd.Series, b: pd.Series) -> pd.Series:
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (a - b) / b
+
+
+def onset_table(frame: pd.DataFrame, threshold: float = FINITE_AMPLITUDE) -> pd.DataFrame:
+    """onset.csv: the critical Gamma of every case and engine against both predictions."""
+    out = frame.copy()
+    for col in ONSET_COLUMNS:
+        if col not in out.columns:
+            out[col] = math.nan
+    out["bracket"] = out.Gamma_c_hi - out.Gamma_c_lo
+    out["relative_difference_to_linear"] = _relative(out.Gamma_c, out.Gamma_c_linear)
+    out["relative_difference_to_theory"] = _relative(out.Gamma_c, out.Gamma_c_theory)
+    out["regime"] = [regime(x, threshold) for x in out.amplitude_over_gamma_squared]
+    return out[ONSET_TABLE_COLUMNS].reset_index(drop=True)
+
+
+def _first(frame: pd.DataFrame, engine: str) -> dict:
+    return frame[frame.engine == engine].iloc[0].to_dict()

@@ -1,0 +1,396 @@
+"""Scene files (TOML): loading, ``--set`` overrides, validation and resolution to SI numbers.
+
+Every error is a :class:`SceneError` whose text is one line naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from beadcol.model import params
+from beadcol.model.params import Column, Drive
+from beadcol.model.response import WINDOWS
+from beadcol.model.solver import Run, UnstableStep, time_step
+
+DEFAULT_GRAVITY = 9.81
+
+# section -> allowed keys; forms of one quantity are listed in ALTERNATIVES
+KEYS = {
+    "column": {
+        "n_beads", "radius", "density", "mu", "alpha", "length", "kappa", "b", "beta",
+        "gravity", "clip_attractive", "length_convention",
+    },
+    "drive": {"kind", "amplitude", "Gamma", "omega", "Omega", "frequency", "phase", "ramp_periods"},
+    "run": {"transient_periods", "periods", "dt"},
+    "measure": {"response", "separation", "trajectory", "window"},
+}  # fmt: skip
+REQUIRED_SECTIONS = ("column", "drive")
+# forms of one quantity: a scene gives exactly one of each group
+ALTERNATIVES = (("omega", "Omega", "frequency"), ("amplitude", "Gamma"), ("b", "beta"))
+MAX_STEPS = 1e11
+
+
+class SceneError(ValueError):
+    """Bad scene input; str() is the one-line message for the user, key the dotted key."""
+
+    def __init__(self, message: str, key: str = ""):
+        super().__init__(message)
+        self.key = key
+
+
+@dataclass(frozen=True)
+class OptionSection:
+    """An engine's own section of a scene file: its keys, their defaults and choices.
+
+    A key listed in ``choices`` takes one of those values; any other key takes a value of
+    its default's type. The section's values enter the scene id when the scene gives the
+    section, or always when ``in_scene_id`` (so that ids do not depend on which engines
+    are installed, only built-in sections are hashed when absent).
+    """
+
+    section: str
+    defaults: Mapping[str, Any]
+    choices: Mapping[str, tuple] = field(default_factory=dict)
+    in_scene_id: bool = False
+
+    def resolve(self, given: Mapping[str, Any]) -> dict[str, Any]:
+        """The section's values: defaults, then what the scene gives."""
+        return {**self.defaults, **given}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A resolved scene: what every engine takes.
+
+    ``options``: the engines' own sections, section name -> key -> value.
+    """
+
+    column: Column
+    drive: Drive
+    run: Run
+    options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    source: str = ""
+
+    def resolved(self) -> dict:
+        """Flat dict of the SI numbers and choices that define the scene (hashed for its id)."""
+        out = {f"column.{k}": v for k, v in asdict(self.column).items()}
+        out.update({f"drive.{k}": v for k, v in asdict(self.drive).items()})
+        out.update({f"run.{k}": v for k, v in asdict(self.run).items()})
+        for section, values in self.options.items():
+            out.update({f"{section}.{k}": v for k, v in values.items()})
+        return out
+
+    @property
+    def scene_id(self) -> str:
+        """Stable 16-hex-digit hash of the resolved scene."""
+        text = json.dumps(self.resolved(), sort_keys=True, default=repr)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    @property
+    def Omega(self) -> float:
+        """Dimensionless drive frequency omega T."""
+        return self.drive.omega * self.column.time_scale
+
+    @property
+    def Gamma(self) -> float:
+        """Peak drive acceleration over g."""
+        return self.drive.Gamma(self.column.gravity)
+
+
+class _Reader:
+    """Typed access to one section with errors that name file and key."""
+
+    def __init__(self, source: str, section: str, table, keys=None):
+        self.source, self.section = source, section
+        if not isinstance(table, dict):
+            self.fail("", "must be a table")
+        self.table = table
+        keys = KEYS[section] if keys is None else keys
+        for key in table:
+            if key not in keys:
+                self.fail(key, f"unknown key (allowed: {', '.join(sorted(keys))})")
+
+    def fail(self, key: str, what: str):
+        name = f"{self.section}.{key}" if key else f"[{self.section}]"
+        raise SceneError(f"{self.source}: {name}: {what}", name)
+
+    def has(self, key: str) -> bool:
+        return key in self.table
+
+    def one_of(self, keys: tuple[str, ...], required: bool = True) -> str | None:
+        present = [k for k in keys if k in self.table]
+        if len(present) > 1:
+            found = ", ".join(present)
+            self.fail(present[1], f"give only one of {', '.join(keys)} (found {found})")
+        if not present and required:
+            self.fail(keys[0], f"missing: give one of {', '.join(keys)}")
+        return present[0] if present else None
+
+    def number(self, key, default=None, *, positive=False, nonnegative=False, required=True):
+        if key not in self.table:
+            if default is None and required:
+                self.fail(key, "missing")
+            return default
+        value = self.table[key]
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            self.fail(key, f"must be a number, got {value!r}")
+        try:
+            value = float(value)
+        except OverflowError:
+            self.fail(key, "out of range")
+        if not math.isfinite(value):
+            self.fail(key, f"must be finite, got {value!r}")
+        if positive and not value > 0:
+            self.fail(key, f"must be positive, got {value!r}")
+        if nonnegative and value < 0:
+            self.fail(key, f"must not be negative, got {value!r}")
+        return value
+
+    def integer(self, key, *, minimum=1):
+        if key not in self.table:
+            self.fail(key, "missing")
+        value = self.table[key]
+        if isinstance(value, bool) or not isinstance(value, int):
+            self.fail(key, f"must be an integer, got {value!r}")
+        if value < minimum:
+            self.fail(key, f"must be at least {minimum}, got {value!r}")
+        return value
+
+    def boolean(self, key, default):
+        value = self.table.get(key, default)
+        if not isinstance(value, bool):
+            self.fail(key, f"must be true or false, got {value!r}")
+        return value
+
+    def choice(self, key, choices, default=None):
+        if key not in self.table and default is None:
+            self.fail(key, f"missing: one of {', '.join(map(repr, choices))}")
+        value = self.table.get(key, default)
+        if value not in choices:
+            self.fail(key, f"must be one of {', '.join(map(repr, choices))}, got {value!r}")
+        return value
+
+
+def parse_override(text: str, source: str = "--set") -> tuple[str, str, object]:
+    """``section.key=value`` -> (section, key, value); value is TOML, a bare word a string."""
+    path, sep, raw = text.partition("=")
+    section, dot, key = path.strip().partition(".")
+    if not sep or not dot or not section or not key:
+        raise SceneError(f"{source}: {text!r}: expected section.key=value")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return section, key.strip(), value
+
+
+def read_toml(path: str | Path, source: str | None = None) -> dict:
+    """A TOML file as nested dicts; SceneError (naming the file) when it cannot be read."""
+    source = str(path) if source is None else source
+    try:
+        return tomllib.loads(Path(path).read_bytes().decode("utf-8"))
+    except FileNotFoundError:
+        raise SceneError(f"{source}: no such file") from None
+    except OSError as err:
+        raise SceneError(f"{source}: cannot read: {err.strerror}") from None
+    except UnicodeDecodeError:
+        raise SceneError(f"{source}: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{source}: not valid TOML: {err}") from None
+
+
+def apply_setting(data: dict, key: str, value, source: str, replace_forms: bool = False,
+                  sections: Sequence[OptionSection] = ()):  # fmt: skip
+    """Set the dotted key of a scene dict (after checking it is a scene key).
+
+    replace_forms: drop the other forms of the same quantity (a campaign axis over Gamma
+    replaces the base scene's amplitude). sections: the engines' option sections.
+    """
+    section, _, name = key.partition(".")
+    keys = KEYS.get(section) or {s.section: s.defaults for s in sections}.get(section, ())
+    if name not in keys:
+        raise SceneError(f"{source}: {key}: unknown key", key)
+    table = data.setdefault(section, {})
+    if not isinstance(table, dict):
+        raise SceneError(f"{source}: [{section}] is not a table", key)
+    if replace_forms:
+        for forms in ALTERNATIVES:
+            if name in forms:
+                for other in forms:
+                    table.pop(other, None)
+    table[name] = value
+
+
+def load_scene(
+    path: str | Path, overrides: Sequence[str] = (), sections: Sequence[OptionSection] = (),
+    source: str | None = None,
+) -> Scene:  # fmt: skip
+    """Read, override and validate a scene file (source: its name in rows and messages)."""
+    source = str(path) if source is None else source
+    data = read_toml(path, source)
+    given = {}
+    for text in overrides:
+        section, key, value = parse_override(text)
+        apply_setting(data, f"{section}.{key}", value, f"--set {text}", sections=sections)
+        given[f"{section}.{key}"] = text
+    try:
+        return scene_from_dict(data, source, sections)
+    except SceneError as err:
+        if err.key in given:  # the bad value came from the command line
+            message = str(err).replace(f"{source}: ", f"--set {given[err.key]}: ", 1)
+            raise SceneError(message, err.key) from None
+        raise
+
+
+def scene_from_dict(data: dict, source: str = "<scene>",
+                    sections: Sequence[OptionSection] = ()) -> Scene:  # fmt: skip
+    """Validate a scene given as nested dicts (the parsed TOML).
+
+    sections: the option sections of the engines (``beadcol.engines.option_sections()``).
+    """
+    by_name = {s.section: s for s in sections}
+    for section in data:
+        if section not in KEYS and section not in by_name:
+            allowed = ", ".join([*KEYS, *by_name])
+            raise SceneError(f"{source}: [{section}]: unknown section (allowed: {allowed})")
+    for section in REQUIRED_SECTIONS:
+        if section not in data:
+            raise SceneError(f"{source}: [{section}]: missing section")
+    col = _Reader(source, "column", data["column"])
+    drv = _Reader(source, "drive", data["drive"])
+    run = _Reader(source, "run", data.get("run", {}))
+    mea = _Reader(source, "measure", data.get("measure", {}))
+
+    stiffness = next((k for k in ("kappa", "mu") if col.has(k)), "mu")
+    column = _in_range(col, stiffness, lambda: _column(col))
+    _in_range(col, stiffness, lambda: (column.time_scale, column.mass * column.gravity))
+    frequency = drv.one_of(("omega", "Omega", "frequency"))
+    drive = _in_range(drv, frequency, lambda: _drive(drv, column))
+    _in_range(drv, frequency, lambda: (drive.omega, drive.period, drive.omega**2))
+    _in_range(drv, drv.one_of(("amplitude", "Gamma")),
+              lambda: (drive.amplitude, drive.Gamma(column.gravity)))  # fmt: skip
+    xi0 = column.rest_overlaps(drive.kind)[0]
+    if xi0 >= column.radius:
+        col.fail("mu" if col.has("mu") else "kappa", f"too soft: the bottom rest overlap "
+                 f"{xi0:.6g} m is not below the bead radius {column.radius:.6g} m")  # fmt: skip
+    transient = run.number("transient_periods", 20.0, nonnegative=True)
+    periods = run.number("periods", 20.0, positive=True)
+    if drive.ramp_periods > transient:
+        drv.fail("ramp_periods", f"must not exceed run.transient_periods = {transient:g}")
+    dt = run.table.get("dt", "auto")
+    if dt == "auto":
+        dt = None
+    elif isinstance(dt, str):
+        run.fail("dt", f'must be "auto" or a number of seconds, got {dt!r}')
+    else:
+        dt = run.number("dt", positive=True)
+    measure = Run(
+        transient_periods=transient,
+        periods=periods,
+        dt=dt,
+        window=mea.choice("window", WINDOWS, "hann"),
+        response=mea.boolean("response", True),
+        separation=mea.boolean("separation", True),
+        trajectory=mea.boolean("trajectory", False),
+    )
+    if dt is not None and dt >= drive.period:
+        run.fail("dt", f"{dt:.6g} s is not shorter than the drive period {drive.period:.6g} s")
+    try:
+        step = time_step(column, drive, measure)[0]
+    except UnstableStep as err:
+        run.fail("dt", str(err))
+    steps = (transient + periods) * drive.period / step
+    if not steps < MAX_STEPS:
+        run.fail("periods", f"the run would take about {steps:.3g} steps (at most {MAX_STEPS:.0e})")
+    options = {}
+    for spec in sections:
+        if spec.section in data or spec.in_scene_id:
+            options[spec.section] = _options(source, spec, data.get(spec.section, {}))
+    return Scene(column, drive, measure, options, source)
+
+
+def _options(source: str, spec: OptionSection, table) -> dict[str, Any]:
+    """An engine's section, validated against its declaration, defaults filled in."""
+    reader = _Reader(source, spec.section, table, set(spec.defaults))
+    for key, value in table.items():
+        if key in spec.choices:
+            reader.choice(key, spec.choices[key])
+        elif not _same_type(value, spec.defaults[key]):
+            kind = type(spec.defaults[key]).__name__
+            reader.fail(key, f"must be of type {kind}, got {value!r}")
+    return spec.resolve(table)
+
+
+def _same_type(value, default) -> bool:
+    if isinstance(default, float) and not isinstance(value, bool) and isinstance(value, int):
+        return True
+    return type(value) is type(default)
+
+
+def _in_range(reader: _Reader, key: str, derive):
+    """derive(); its numbers must be finite and non-zero (no overflow, no underflow)."""
+    try:
+        out = derive()
+    except (OverflowError, ZeroDivisionError):
+        out = (math.inf,)
+    if isinstance(out, tuple) and not all(math.isfinite(x) and x != 0 for x in out):
+        reader.fail(key, "out of range: the quantities derived from it overflow or vanish")
+    return out
+
+
+def _column(col: _Reader) -> Column:
+    n = col.integer("n_beads")
+    gravity = col.number("gravity", DEFAULT_GRAVITY, positive=True)
+    convention = col.choice("length_convention", params.LENGTH_CONVENTIONS, "paper")
+    clip = col.boolean("clip_attractive", False)
+    density = col.number("density", positive=True)
+    material = [k for k in ("radius", "mu", "alpha") if col.has(k)]
+    continuum = [k for k in ("length", "kappa", "b", "beta") if col.has(k)]
+    if material and continuum:
+        col.fail(continuum[0], f"mixes the material form ({', '.join(material)}) "
+                 f"with the continuum form ({', '.join(continuum)}); give one")  # fmt: skip
+    if continuum:
+        length = col.number("length", positive=True)
+        kappa = col.number("kappa", positive=True)
+        damping = col.one_of(("b", "beta"))
+        value = col.number(damping, nonnegative=True)
+        if damping == "b":
+            value *= kappa * params.time_scale(length, kappa, gravity)
+        beta = value
+        radius = params.radius_from_length(n, length, convention)
+        mu = params.mu_from_kappa(kappa, density)
+        alpha = params.alpha_from_beta(beta, density)
+    else:
+        if not material:
+            col.fail("radius", "missing: give radius, mu, alpha (material form) "
+                     "or length, kappa, b or beta (continuum form)")  # fmt: skip
+        radius = col.number("radius", positive=True)
+        mu = col.number("mu", positive=True)
+        alpha = col.number("alpha", nonnegative=True)
+    return Column(n, radius, density, mu, alpha, gravity, clip, convention)
+
+
+def _drive(drv: _Reader, column: Column) -> Drive:
+    kind = drv.choice("kind", params.DRIVE_KINDS)
+    g = column.gravity
+    which = drv.one_of(("omega", "Omega", "frequency"))
+    value = drv.number(which, positive=True)
+    omega = {"omega": value, "Omega": value / column.time_scale, "frequency": 2 * math.pi * value}
+    omega = omega[which]
+    which = drv.one_of(("amplitude", "Gamma"))
+    value = drv.number(which, positive=True)
+    amplitude = value if which == "amplitude" else value * g / omega**2
+    if amplitude >= column.radius:
+        drv.fail(which, f"the amplitude {amplitude:.6g} m is not below the bead radius "
+                 f"{column.radius:.6g} m")  # fmt: skip
+    phase = drv.number("phase", 0.0)
+    ramp = drv.number("ramp_periods", 0.0, nonnegative=True)
+    return Drive(kind, amplitude, omega, phase, ramp)

@@ -1,0 +1,37 @@
+"""Tables on disk: text and CSV written atomically (never half a file)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write text to path through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_table(path: str | Path, frame: pd.DataFrame) -> None:
+    """CSV with full float precision, atomically."""
+    atomic_write_text(path, frame.to_csv(index=False, float_format="%.17g"))
+
+
+def write_trajectory(path: str | Path, z: np.ndarray, dt: float) -> None:
+    """Top bead's height z (m) at t = n dt (s), n = 0..len(z)-1."""
+    t = np.arange(z.size) * dt
+    write_table(path, pd.DataFrame({"t_s": t, "z_top_m": z}))
