@@ -4,7 +4,7 @@ VENV ?= .venv
 PYTHON ?= python3
 BIN = $(VENV)/bin
 
-.PHONY: setup validate test bench lint
+.PHONY: setup validate test bench lint check-wheel
 
 $(BIN)/beadcol: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,10 +18,18 @@ validate: setup
 	$(BIN)/beadcol sweep default --out results/default
 	$(BIN)/beadcol report results/default
 
-test: setup
+lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
+	$(BIN)/mypy
+
+test: lint
 	$(BIN)/python -m pytest -q
+
+# The wheel, installed into a fresh environment and run from an empty folder.
+check-wheel:
+	PYTHON=$(PYTHON) scripts/check_wheel.sh
 
 bench: setup
 	$(BIN)/python benchmarks/bench_native.py

@@ -38,5 +38,6 @@ def test_overlap_beyond_the_radius_fails_the_run_with_its_reason():
     drive = Drive("bead", 0.005, 2.0 * math.sqrt(s[0] / col.mass))
     res = simulate(col, drive, Run(transient_periods=1, periods=5))
     assert res.status == "failed"
-    assert "overlap exceeded the bead radius" in res.message and "t = " in res.message
+    assert "overlap exceeded the bead radius" in res.message
+    assert "t = " in res.message
     assert math.isnan(res.reciprocal_response)

@@ -65,7 +65,8 @@ def test_single_contact_force_equals_native_law(tmp_path, kind, pair_style, clip
     force = lammps_contact_force(sc, tmp_path, overlap, approach_speed)
     elastic = c * col.mu * overlap**1.5
     if native == 0.0:  # clipped: LAMMPS must give exactly no force
-        assert clip and abs(force) <= 1e-12 * elastic
+        assert clip
+        assert abs(force) <= 1e-12 * elastic
     else:
         assert force == pytest.approx(native, rel=1e-12)
     if approach_speed < 0 and not clip:
@@ -93,7 +94,8 @@ def test_trajectories_agree_to_round_off(tmp_path, kind, pair_style, b, clip):
     native, z_native = run_engine("native", sc, tmp_path)
     lmp, z_lammps = run_engine("lammps", sc, tmp_path)
     assert lmp["status"] == "ok", lmp["message"]
-    assert native["dt"] == lmp["dt"] and native["steps"] == lmp["steps"]
+    assert native["dt"] == lmp["dt"]
+    assert native["steps"] == lmp["steps"]
     assert np.max(np.abs(z_native - z_lammps)) < 1e-6 * sc.drive.amplitude
     assert lmp["reciprocal_response"] == pytest.approx(native["reciprocal_response"], rel=1e-8)
     assert (tmp_path / f"lammps_{sc.scene_id}" / "in.lmp").exists()
@@ -107,7 +109,8 @@ def test_bouncing_column_trajectories_agree(tmp_path, kind, clip):
     sc = scene(kind, n_beads=3, b=0.3, clip=clip, periods=(1, 4), Gamma=2.0, Omega=3.0)
     native, z_native = run_engine("native", sc, tmp_path)
     lmp, z_lammps = run_engine("lammps", sc, tmp_path)
-    assert native["separated"] and lmp["separated"]
+    assert native["separated"]
+    assert lmp["separated"]
     assert lmp["separation_time"] == native["separation_time"]
     assert np.max(np.abs(z_native - z_lammps)) < 1e-6 * sc.drive.amplitude
 
@@ -135,7 +138,8 @@ def test_lammps_error_is_a_failed_row_and_the_next_case_runs(tmp_path, monkeypat
     monkeypatch.setattr(decks, "TEMPLATES", broken)
     bad, _ = run_engine("lammps", scene(n_beads=2), tmp_path / "bad")
     assert bad["status"] == "failed"
-    assert "ERROR" in bad["message"] and "nosuch" in bad["message"]
+    assert "ERROR" in bad["message"]
+    assert "nosuch" in bad["message"]
     assert "in.lmp" in bad["message"]
     monkeypatch.undo()
     good, _ = run_engine("lammps", scene(n_beads=2), tmp_path / "good")
@@ -144,7 +148,9 @@ def test_lammps_error_is_a_failed_row_and_the_next_case_runs(tmp_path, monkeypat
 
 def test_unsafe_work_folder_and_wall_ramp_are_failed_rows(tmp_path):
     row, _ = run_engine("lammps", scene(n_beads=2), tmp_path / "a folder; shell rm")
-    assert row["status"] == "failed" and "characters" in row["message"]
+    assert row["status"] == "failed"
+    assert "characters" in row["message"]
     sc = scene("wall", n_beads=2, periods=(2, 2), ramp_periods=1)
     row, _ = run_engine("lammps", sc, tmp_path)
-    assert row["status"] == "failed" and "ramp" in row["message"]
+    assert row["status"] == "failed"
+    assert "ramp" in row["message"]

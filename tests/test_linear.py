@@ -295,8 +295,10 @@ def test_continuum_wall_drive_first_order_both_conventions():
     r_surf = _response_errors("surface", "wall", 0.0)
     for err in (e_paper, e_surf, r_paper, r_surf):
         assert 0.95 <= _order(NS, err) <= 1.05
-    assert np.all(e_paper < 0) and np.all(e_surf > 0)
-    assert np.all(r_paper < 0) and np.all(r_surf > 0)
+    assert np.all(e_paper < 0)
+    assert np.all(e_surf > 0)
+    assert np.all(r_paper < 0)
+    assert np.all(r_surf > 0)
     assert -0.26 <= e_paper[-1] * NS[-1] <= -0.23
     assert 0.16 <= e_surf[-1] * NS[-1] <= 0.19
 

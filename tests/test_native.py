@@ -168,7 +168,8 @@ def compare(column: Column, drive: Drive, transient: float, periods: float) -> C
     # separation bookkeeping: the first t_n >= transient with the top contact open
     n_sep = first_open(nv.xi_top, n_trans)
     if n_sep is None:
-        assert not res.separated and math.isnan(res.separation_time)
+        assert not res.separated
+        assert math.isnan(res.separation_time)
     else:
         assert res.separated
         assert abs(res.separation_time - n_sep * dt) <= dt
@@ -206,7 +207,8 @@ def test_separation_after_transient():
     """Gamma = 1.5 after a one-period ramp: the top contact first opens at 0.88 periods."""
     c = compare(*scene(5, "bead", "clipped", 1.5, 1.0), transient=0.5, periods=0.5)
     n_sep = first_open(c.naive.xi_top, c.n_trans)
-    assert n_sep is not None and n_sep > c.n_trans
+    assert n_sep is not None
+    assert n_sep > c.n_trans
     assert c.naive.xi_top[n_sep - 1] > 0.0  # a genuine opening inside the window
     assert c.naive.xi_top[: c.n_trans + 1].min() > 0.0  # closed throughout the transient
     assert c.result.separated

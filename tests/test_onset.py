@@ -21,7 +21,8 @@ def test_bisection_brackets_the_onset_to_its_tolerance(tmp_path):
                "drive.ramp_periods=6", "run.periods=3")  # fmt: skip
     row = onset_row(sc, "native", 1e-3, tmp_path)
     lo, hi = row["Gamma_c_lo"], row["Gamma_c_hi"]
-    assert lo < row["Gamma_c"] < hi and hi - lo <= 1e-3 * hi
+    assert lo < row["Gamma_c"] < hi
+    assert hi - lo <= 1e-3 * hi
     for Gamma, expected in ((lo, False), (hi, True)):
         amplitude = Gamma * sc.column.gravity / sc.drive.omega**2
         trial = dataclasses.replace(sc, drive=dataclasses.replace(sc.drive, amplitude=amplitude))
@@ -56,7 +57,8 @@ def test_lammps_finds_the_same_onset_as_native(tmp_path):
                "drive.ramp_periods=3", "run.periods=2")  # fmt: skip
     native = onset_row(sc, "native", 1e-2, tmp_path)
     lammps = onset_row(sc, "lammps", 1e-2, tmp_path)
-    assert lammps["status"] == "ok" and lammps["engine_version"]
+    assert lammps["status"] == "ok"
+    assert lammps["engine_version"]
     assert (lammps["Gamma_c_lo"], lammps["Gamma_c_hi"]) == (
         native["Gamma_c_lo"],
         native["Gamma_c_hi"],
@@ -81,5 +83,6 @@ def test_above_resonance_the_hertz_harmonics_delay_the_onset(tmp_path):
     def harmonic(k):
         return abs(2 * np.mean(a * np.exp(-1j * k * sc.drive.omega * t))) / g
 
-    assert harmonic(1) > 1.05 and harmonic(2) > 0.15
+    assert harmonic(1) > 1.05
+    assert harmonic(2) > 0.15
     assert (g + a).min() > 0

@@ -56,7 +56,8 @@ def test_native_and_lammps_agree_at_nonzero_phase(tmp_path, kind, pair_style, cl
     lammps, z_lammps = run_engine("lammps", sc, tmp_path)
     assert native["status"] == "ok", native["message"]
     assert lammps["status"] == "ok", lammps["message"]
-    assert native["steps"] == lammps["steps"] and native["dt"] == lammps["dt"]
+    assert native["steps"] == lammps["steps"]
+    assert native["dt"] == lammps["dt"]
     r_native, r_lammps = native["reciprocal_response"], lammps["reciprocal_response"]
     assert abs(r_native - r_lammps) <= 1e-9 * abs(r_lammps), (r_native, r_lammps)
     assert z_native.shape == z_lammps.shape

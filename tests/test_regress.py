@@ -32,7 +32,8 @@ def test_passes_on_the_shipped_baseline(shipped):
     assert "within tolerance" in result.stdout
     table = pd.read_csv(out / "regression.csv")
     baseline = pd.read_csv(BASELINE)
-    assert len(table) == 3 * len(baseline) and not table.moved.any()
+    assert len(table) == 3 * len(baseline)
+    assert not table.moved.any()
     assert set(baseline.engine) == {"lammps", "native"}
     assert baseline.reference_version.notna().all()
     assert set(baseline.reference_engine) == {"lammps"}
@@ -50,7 +51,8 @@ def test_fails_when_a_tolerance_is_tightened_past_the_observed_difference(shippe
     baseline.to_csv(tight, index=False)
     result = regress(CAMPAIGN, tight, out)
     assert result.returncode == 1, result.stdout + result.stderr
-    assert "REGRESSION" in result.stdout and "reciprocal_response" in result.stdout
+    assert "REGRESSION" in result.stdout
+    assert "reciprocal_response" in result.stdout
 
 
 def test_fails_when_a_model_parameter_changes(tmp_path):
@@ -67,5 +69,6 @@ def test_unreadable_baseline_is_bad_input(tmp_path):
     bad.write_text("a,b\n1,2\n")
     result = regress(CAMPAIGN, bad, tmp_path / "out")
     assert result.returncode == 2
-    assert result.stderr.count("\n") == 1 and "not a baseline" in result.stderr
+    assert result.stderr.count("\n") == 1
+    assert "not a baseline" in result.stderr
     assert not (tmp_path / "out").exists()

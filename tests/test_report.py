@@ -41,8 +41,10 @@ RESPONSE_FILES = {"report_results.csv", "agreement.csv", "agreement_summary.csv"
 
 def _assert_image(path):
     image = imread(path)
-    assert image.ndim == 3 and image.shape[2] in (3, 4), path
-    assert image.shape[0] >= 300 and image.shape[1] >= 500, (path, image.shape)
+    assert image.ndim == 3, path
+    assert image.shape[2] in (3, 4), path
+    assert image.shape[0] >= 300, (path, image.shape)
+    assert image.shape[1] >= 500, (path, image.shape)
     assert image[..., :3].std() > 0.01, f"{path} is blank"
 
 
@@ -53,7 +55,8 @@ def campaign_folder(tmp_path_factory):
     (root / "tiny.toml").write_text(CAMPAIGN)
     out = root / "out"
     rows = sweep(load_campaign(root / "tiny.toml"), out, workers=1, progress=False)
-    assert len(rows) == 3 * len(OMEGAS) and all(r["status"] == "ok" for r in rows)
+    assert len(rows) == 3 * len(OMEGAS)
+    assert all(r["status"] == "ok" for r in rows)
     return out
 
 
@@ -75,7 +78,8 @@ def test_report_of_a_real_sweep(campaign_folder):
     assert (table.phase_difference_rad.abs() <= math.pi).all()
     nl = table[(table.engine_a == "native") & (table.engine_b == "linear")]
     rtol, atol, _ = TOLERANCES["linear response"]
-    assert (nl.tolerance_rtol == rtol).all() and (nl.tolerance_atol == atol).all()
+    assert (nl.tolerance_rtol == rtol).all()
+    assert (nl.tolerance_atol == atol).all()
     assert nl.passed.all(), nl
     a, b = nl.reciprocal_response_a, nl.reciprocal_response_b
     assert np.allclose(nl.scaled_error, (a - b).abs() / (atol + rtol * b.abs()), rtol=1e-12)
@@ -101,7 +105,8 @@ def test_perturbed_native_fails_its_tolerance(campaign_folder, tmp_path):
     table = pd.read_csv(tmp_path / "agreement.csv")
     nl = table[(table.engine_a == "native") & (table.engine_b == "linear")]
     failed = nl[~nl.passed]
-    assert len(failed) == 1 and np.isclose(failed.Omega.iloc[0], 1.0)
+    assert len(failed) == 1
+    assert np.isclose(failed.Omega.iloc[0], 1.0)
     assert failed.scaled_error.iloc[0] > 1
     summary = pd.read_csv(tmp_path / "agreement_summary.csv").set_index(["engine_a", "engine_b"])
     assert summary.loc[("native", "linear"), "passed"] == 2
@@ -155,7 +160,8 @@ def test_onset_report_from_hand_made_rows(tmp_path):
     assert np.allclose(native.relative_difference_to_linear, -0.05)
     assert np.allclose(native.bracket, 0.002 * native.Gamma_c)
     failed = onset[onset.status == "failed"]
-    assert len(failed) == 1 and failed.regime.isna().all()  # unknown, not a guess
+    assert len(failed) == 1
+    assert failed.regime.isna().all()
 
     # Time-domain onset rows carry no R^-1: only linear vs bessel is compared, the rest
     # counted as not compared.
@@ -208,7 +214,9 @@ def test_compare_agreement_keeps_its_signature():
     z = np.linspace(0, 1, 5)
     table = agreement(rows, {"native": z, "lammps": z + 1e-3}, 1e-3)
     assert list(zip(table.engine_a, table.engine_b, strict=True)) == [("native", "lammps")]
-    assert table.passed.iloc[0] and table.what_differs.iloc[0]
+    assert table.passed.iloc[0]
+    assert table.what_differs.iloc[0]
     assert np.isclose(table.phase_difference_rad.iloc[0], 0.2)
     assert np.isclose(table.trajectory_max_difference_over_A0.iloc[0], 1.0)
-    assert wrap_phase(-math.pi) == math.pi and wrap_phase(3 * math.pi) == math.pi
+    assert wrap_phase(-math.pi) == math.pi
+    assert wrap_phase(3 * math.pi) == math.pi

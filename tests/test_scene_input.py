@@ -312,10 +312,14 @@ def test_good_run_has_contract_columns(outcomes):
     row = rows[0]
     missing = [c for c in CONTRACT_COLUMNS if c not in row]
     assert not missing
-    assert row["engine"] == "native" and row["status"] == "ok" and row["message"] == ""
-    assert int(row["n_beads"]) == 5 and row["drive_kind"] == "bead"
+    assert row["engine"] == "native"
+    assert row["status"] == "ok"
+    assert row["message"] == ""
+    assert int(row["n_beads"]) == 5
+    assert row["drive_kind"] == "bead"
     assert re.fullmatch(r"[0-9a-f]{16}", row["scene_id"])
-    assert math.isfinite(float(row["reciprocal_response"])) and int(row["steps"]) > 0
+    assert math.isfinite(float(row["reciprocal_response"]))
+    assert int(row["steps"]) > 0
 
 
 def test_set_bare_word_is_a_string(outcomes):
@@ -329,7 +333,8 @@ def test_set_bare_word_is_a_string(outcomes):
 
 def test_set_changes_n_beads(outcomes):
     row = _good(outcomes, "n_beads_7")[0][0]
-    assert int(row["n_beads"]) == 7 and row["status"] == "ok"
+    assert int(row["n_beads"]) == 7
+    assert row["status"] == "ok"
 
 
 def test_compare_writes_its_outputs(outcomes):

@@ -220,7 +220,8 @@ def test_failed_cases_are_kept_and_rerun_only_with_retry_failed(tmp_path):
     for key in failed:
         assert "ramp" in rows[key]["message"]
     for key in set(keys) - failed:
-        assert rows[key]["status"] == "ok" and rows[key]["message"] == ""
+        assert rows[key]["status"] == "ok"
+        assert rows[key]["message"] == ""
     files = case_files(out)
     assert sorted(files) == sorted(f"{key}.json" for key in keys)  # failures are stored
 
@@ -266,7 +267,8 @@ def test_results_folder_records_versions_and_campaign_and_refuses_another(tmp_pa
     assert refused.returncode == 2
     lines = refused.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("beadcol: "), refused.stderr
-    assert str(out) in lines[0] and "campaign" in lines[0]
+    assert str(out) in lines[0]
+    assert "campaign" in lines[0]
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == recorded
     assert case_files(out) == files
 

@@ -61,7 +61,8 @@ def test_scales_of_the_paper_figure():
 
 def test_zero_frequency_and_scalar_types():
     r0 = theory.reciprocal_response(0.0)
-    assert isinstance(r0, complex) and r0 == 1.0
+    assert isinstance(r0, complex)
+    assert r0 == 1.0
     assert theory.reciprocal_response(np.array([0.0, 1e-9, 0.5])).shape == (3,)
     assert theory.response_phase(0.5) == pytest.approx(0.0, abs=1e-15)
 
@@ -148,7 +149,8 @@ def test_linearised_flux_gives_two_thirds_b():
 
 def test_resonances_are_sign_changing_zeros():
     Om = theory.resonances(6)
-    assert np.all(np.diff(Om) > 3.0) and np.all(np.diff(Om) < 3.3)
+    assert np.all(np.diff(Om) > 3.0)
+    assert np.all(np.diff(Om) < 3.3)
     assert np.max(np.abs(theory.reciprocal_response(Om).real)) < 1e-13
     below = theory.reciprocal_response(Om - 1e-6).real
     above = theory.reciprocal_response(Om + 1e-6).real
@@ -168,7 +170,8 @@ def test_extrema_have_zero_derivative():
     )
     assert np.max(np.abs(deriv)) < 1e-8
     # Alternating minima (negative) and maxima (positive), true local extrema.
-    assert np.all(val[::2] < 0.0) and np.all(val[1::2] > 0.0)
+    assert np.all(val[::2] < 0.0)
+    assert np.all(val[1::2] > 0.0)
     side = theory.reciprocal_response(np.concatenate([Om - 1e-3, Om + 1e-3])).real
     assert np.all(np.abs(side) < np.abs(np.concatenate([val, val])))
     assert val[0] == pytest.approx(-0.79773615, abs=1e-8)

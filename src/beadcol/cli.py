@@ -1,19 +1,38 @@
-"""The ``beadcol`` command line. Exit 0 success, 1 a check failed, 2 bad input."""
+"""The ``beadcol`` command line.
+
+Exit 0 success; 1 a run failed or a check did not pass; 2 bad input (one line on standard
+error naming the file and the key, nothing written); 130 interrupted (Ctrl-C).
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 from beadcol.scene import SceneError
+from beadcol.tables import OutputError, probe_folder
 
-EXIT_OK, EXIT_CHECK, EXIT_INPUT = 0, 1, 2
+EXIT_OK, EXIT_CHECK, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, as every bad input
         self.exit(EXIT_INPUT, f"beadcol: {message}\n")
+
+
+def say(text: str) -> None:
+    """Print a line on standard output; a closed pipe (``| head``) does not stop the work."""
+    try:
+        print(text, flush=True)  # the one print to standard output
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
+def _campaign_folder(folder: Path) -> bool:
+    return (folder / "campaign.toml").exists()
 
 
 def _load_scene(args):
@@ -33,9 +52,9 @@ def _run_engines(scene, engines, workdir, progress=True):
         rows.append(row)
         if traj is not None:
             trajectories[name] = (traj, row["dt"])
-        print(f"{name:>7}: {row['status']:6} R^-1 = {row['reciprocal_response']:.10g}"
-              f"  spread = {row['response_spread']:.2g}  {row['wall_time_s']:.3g} s"
-              + (f"  ({row['message']})" if row["message"] else ""))  # fmt: skip
+        say(f"{name:>7}: {row['status']:6} R^-1 = {row['reciprocal_response']:.10g}"
+            f"  spread = {row['response_spread']:.2g}  {row['wall_time_s']:.3g} s"
+            + (f"  ({row['message']})" if row["message"] else ""))  # fmt: skip
     return rows, trajectories
 
 
@@ -50,25 +69,38 @@ def cmd_run(args) -> int:
     out = Path(args.out or f"{Path(args.scene).stem}_results.csv")
     if out.is_dir():
         raise SceneError(f"--out: {out} is a folder; give a CSV file name")
+    if _campaign_folder(out.parent):
+        raise SceneError(f"--out: {out.parent} is a campaign folder (beadcol sweep's); "
+                         "give a file elsewhere")  # fmt: skip
+    probe_folder(out.parent, "--out")
     rows, trajectories = _run_engines(scene, args.engine or [engines.names()[0]], out.parent)
     write_table(out, rows_frame(rows))
     for name, (z, dt) in trajectories.items():
         write_trajectory(out.with_name(f"{out.stem}_trajectory_{name}.csv"), z, dt)
-    print(f"wrote {out}")
+    say(f"wrote {out}")
     return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
 
 
 def cmd_compare(args) -> int:
     from beadcol import engines
+    from beadcol.campaigns.store import FolderLock
+
+    scene = _load_scene(args)
+    out = Path(args.out or f"{Path(args.scene).stem}_compare")
+    if _campaign_folder(out):
+        raise SceneError(f"--out: {out} is a campaign folder (beadcol sweep's); give another")
+    probe_folder(out, "--out")
+    with FolderLock(out, "beadcol compare"):
+        return _compare(scene, out, engines.names())
+
+
+def _compare(scene, out: Path, names: list[str]) -> int:
     from beadcol.engines import rows_frame
     from beadcol.report.agreement import agreement
     from beadcol.report.figures import scene_response_figure
     from beadcol.tables import write_table, write_trajectory
 
-    scene = _load_scene(args)
-    out = Path(args.out or f"{Path(args.scene).stem}_compare")
-    out.mkdir(parents=True, exist_ok=True)
-    rows, trajectories = _run_engines(scene, engines.names(), out)
+    rows, trajectories = _run_engines(scene, names, out)
     write_table(out / "results.csv", rows_frame(rows))
     table = agreement(rows, {k: z for k, (z, _) in trajectories.items()}, scene.drive.amplitude)
     write_table(out / "agreement.csv", table)
@@ -78,18 +110,20 @@ def cmd_compare(args) -> int:
     if len(table):
         cols = ["engine_a", "engine_b", "relative_difference", "phase_difference_rad",
                 "trajectory_max_difference_over_A0", "what_differs"]  # fmt: skip
-        print(table[cols].to_string(index=False, float_format=lambda x: f"{x:.3g}"))
-    print(f"wrote {out}/results.csv, agreement.csv, response.png")
+        say(table[cols].to_string(index=False, float_format=lambda x: f"{x:.3g}"))
+    say(f"wrote {out}/results.csv, agreement.csv, response.png")
     return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
 
 
 def cmd_sweep(args) -> int:
-    from beadcol.campaigns.sweep import sweep
+    from beadcol.campaigns.sweep import check_workers, sweep
 
+    check_workers(args.workers)
     campaign = _load_campaign(args.campaign)
-    rows = sweep(campaign, args.out, args.workers, args.scheduler, args.retry_failed)
+    rows = sweep(campaign, args.out, args.workers, args.scheduler, args.retry_failed,
+                 new_versions=args.new_versions)  # fmt: skip
     failed = sum(r["status"] != "ok" for r in rows)
-    print(f"{len(rows)} cases, {failed} failed: wrote {Path(args.out) / 'results.csv'}")
+    say(f"{len(rows)} cases, {failed} failed: wrote {Path(args.out) / 'results.csv'}")
     return EXIT_CHECK if failed else EXIT_OK
 
 
@@ -103,13 +137,15 @@ def _load_campaign(text: str):
 
 def cmd_regress(args) -> int:
     from beadcol.campaigns.regress import compare, make_baseline, read_baseline, reference_of
-    from beadcol.campaigns.sweep import sweep
+    from beadcol.campaigns.sweep import check_workers, sweep
     from beadcol.shipped import locate
     from beadcol.tables import write_table
 
+    check_workers(args.workers)
     campaign = _load_campaign(args.campaign)
     if args.update:
         reference = reference_of(campaign.engines, args.reference)
+        probe_folder(Path(args.baseline).parent, "--baseline")
     else:
         path, source = locate("baseline", args.baseline)
         baseline = read_baseline(path, source)
@@ -118,30 +154,42 @@ def cmd_regress(args) -> int:
     rows = sweep(campaign, out, args.workers, args.scheduler)
     if args.update:
         write_table(args.baseline, make_baseline(rows, reference))
-        print(f"wrote the baseline {args.baseline}")
+        say(f"wrote the baseline {args.baseline}")
         return EXIT_OK
     table = compare(baseline, rows)
     write_table(out / "regression.csv", table)
     versions = sorted({str(v) for v in baseline.reference_version})
     current = sorted({str(r["engine_version"]) for r in rows if r["engine"] == reference})
-    print(f"{reference}: baseline {', '.join(versions)}; now {', '.join(current) or '-'}")
+    say(f"{reference}: baseline {', '.join(versions)}; now {', '.join(current) or '-'}")
     moved = table[table.moved]
     if len(moved):
         cols = ["case", "engine", "quantity", "baseline", "now", "difference", "rtol", "atol",
                 "why"]  # fmt: skip
-        print(moved[cols].to_string(index=False, float_format=lambda x: f"{x:.6g}"))
-        print(f"REGRESSION: {len(moved)} of {len(table)} checks left their tolerance "
-              f"(table in {out / 'regression.csv'})")  # fmt: skip
+        say(moved[cols].to_string(index=False, float_format=lambda x: f"{x:.6g}"))
+        say(f"REGRESSION: {len(moved)} of {len(table)} checks left their tolerance "
+            f"(table in {out / 'regression.csv'})")  # fmt: skip
         return EXIT_CHECK
-    print(f"all {len(table)} checks within tolerance ({out / 'regression.csv'})")
+    say(f"all {len(table)} checks within tolerance ({out / 'regression.csv'})")
     return EXIT_OK
+
+
+def cmd_check(args) -> int:
+    """Verify a campaign folder; one line per problem."""
+    from beadcol.report.check import check_folder
+
+    problems, summary = check_folder(Path(args.folder))
+    for line in problems:
+        say(f"PROBLEM: {line}")
+    say(summary)
+    return EXIT_CHECK if problems else EXIT_OK
 
 
 def cmd_report(args) -> int:
     from beadcol.report import report
 
+    probe_folder(args.folder, "folder")
     for path in report(args.folder):
-        print(f"wrote {path}")
+        say(f"wrote {path}")
     return EXIT_OK
 
 
@@ -151,8 +199,9 @@ STUDIES = ("precision", "stability", "speed")
 def cmd_bench(args) -> int:
     """The error-against-run-time, stability and speed studies (CSV and PNG into --out)."""
     out = Path(args.out)
+    probe_folder(out, "--out")
     for study in args.only or STUDIES:
-        print(f"--- {study} ---", flush=True)
+        say(f"--- {study} ---")
         if study == "precision":
             from beadcol.studies.precision import run_precision
 
@@ -165,7 +214,7 @@ def cmd_bench(args) -> int:
             from beadcol.studies.speed import run_speed
 
             run_speed(out, quick=args.quick)
-    print(f"wrote the studies into {out}")
+    say(f"wrote the studies into {out}")
     return EXIT_OK
 
 
@@ -179,17 +228,17 @@ def cmd_info(args) -> int:
             cls = engines.get(name)
             why = cls.unavailable()
         except SceneError as err:
-            print(f"{name:>8}: unavailable: {err}")
+            say(f"{name:>8}: unavailable: {err}")
             missing += 1
             continue
         if why:
-            print(f"{name:>8}: unavailable: {why}")
+            say(f"{name:>8}: unavailable: {why}")
             missing += 1
             continue
         version = cls.version()
-        print(f"{name:>8}: {cls.description}" + (f" ({version})" if version else ""))
+        say(f"{name:>8}: {cls.description}" + (f" ({version})" if version else ""))
         for line in cls.info():
-            print(f"{'':>10}{line}")
+            say(f"{'':>10}{line}")
     return EXIT_CHECK if missing else EXIT_OK
 
 
@@ -198,7 +247,7 @@ def cmd_list(args) -> int:
     from beadcol.shipped import KINDS, names
 
     for kind in KINDS:
-        print(f"{kind}s: {', '.join(names(kind))}")
+        say(f"{kind}s: {', '.join(names(kind))}")
     return EXIT_OK
 
 
@@ -207,7 +256,7 @@ def cmd_copy(args) -> int:
     from beadcol.shipped import copy
 
     for name in args.names:
-        print(f"wrote {copy(name, Path(args.to))}")
+        say(f"wrote {copy(name, Path(args.to))}")
     return EXIT_OK
 
 
@@ -232,7 +281,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", help="address of a Dask scheduler (tcp://host:8786)")
     p.add_argument("--retry-failed", action="store_true", help="rerun the failed cases too")
+    p.add_argument("--new-versions", action="store_true",
+                   help="resume a folder made with other versions (rows record their own)")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("check", help="verify a campaign folder: every case once, valid, tables")
+    p.add_argument("folder")
+    p.set_defaults(func=cmd_check)
     p = sub.add_parser("report", help="tables (CSV) and figures (PNG) from a campaign folder")
     p.add_argument("folder")
     p.set_defaults(func=cmd_report)
@@ -263,12 +317,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; every failure ends as one line on standard error and an exit code."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except SceneError as err:
-        print(f"beadcol: {err}", file=sys.stderr)
-        return EXIT_INPUT
+    except (SceneError, OutputError) as err:
+        return _fail(str(err), EXIT_INPUT)
+    except OSError as err:  # a file that cannot be read or written, a full disk
+        where = f"{err.filename}: " if err.filename else ""
+        return _fail(f"{where}{err.strerror or err}", EXIT_INPUT)
+    except KeyboardInterrupt:
+        return _fail("interrupted; finished cases are kept (rerun to resume)", EXIT_INTERRUPTED)
+    except Exception as err:  # noqa: BLE001 - never a traceback
+        return _fail(f"internal error: {type(err).__name__}: {err}", EXIT_CHECK)
+
+
+def _fail(message: str, code: int) -> int:
+    print(f"beadcol: {' '.join(message.split())}", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

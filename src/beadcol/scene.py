@@ -12,7 +12,7 @@ import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from beadcol.model import params
 from beadcol.model.params import Column, Drive
@@ -35,6 +35,8 @@ REQUIRED_SECTIONS = ("column", "drive")
 # forms of one quantity: a scene gives exactly one of each group
 ALTERNATIVES = (("omega", "Omega", "frequency"), ("amplitude", "Gamma"), ("b", "beta"))
 MAX_STEPS = 1e11
+MAX_BEADS = 1_000_000
+MAX_FILE_BYTES = 1_000_000
 
 
 class SceneError(ValueError):
@@ -117,21 +119,22 @@ class _Reader:
             if key not in keys:
                 self.fail(key, f"unknown key (allowed: {', '.join(sorted(keys))})")
 
-    def fail(self, key: str, what: str):
+    def fail(self, key: str, what: str) -> NoReturn:
         name = f"{self.section}.{key}" if key else f"[{self.section}]"
         raise SceneError(f"{self.source}: {name}: {what}", name)
 
     def has(self, key: str) -> bool:
         return key in self.table
 
-    def one_of(self, keys: tuple[str, ...], required: bool = True) -> str | None:
+    def one_of(self, keys: tuple[str, ...]) -> str:
+        """The one key of ``keys`` the section gives (several or none: an error)."""
         present = [k for k in keys if k in self.table]
         if len(present) > 1:
             found = ", ".join(present)
             self.fail(present[1], f"give only one of {', '.join(keys)} (found {found})")
-        if not present and required:
+        if not present:
             self.fail(keys[0], f"missing: give one of {', '.join(keys)}")
-        return present[0] if present else None
+        return present[0]
 
     def number(self, key, default=None, *, positive=False, nonnegative=False, required=True):
         if key not in self.table:
@@ -153,7 +156,7 @@ class _Reader:
             self.fail(key, f"must not be negative, got {value!r}")
         return value
 
-    def integer(self, key, *, minimum=1):
+    def integer(self, key, *, minimum=1, maximum=None):
         if key not in self.table:
             self.fail(key, "missing")
         value = self.table[key]
@@ -161,6 +164,8 @@ class _Reader:
             self.fail(key, f"must be an integer, got {value!r}")
         if value < minimum:
             self.fail(key, f"must be at least {minimum}, got {value!r}")
+        if maximum is not None and value > maximum:
+            self.fail(key, f"must be at most {maximum}, got {value!r}")
         return value
 
     def boolean(self, key, default):
@@ -195,8 +200,13 @@ def parse_override(text: str, source: str = "--set") -> tuple[str, str, object]:
 def read_toml(path: str | Path, source: str | None = None) -> dict:
     """A TOML file as nested dicts; SceneError (naming the file) when it cannot be read."""
     source = str(path) if source is None else source
+    path = Path(path)
     try:
-        return tomllib.loads(Path(path).read_bytes().decode("utf-8"))
+        if path.exists() and not path.is_file():  # a folder, a FIFO, a device: never read
+            raise SceneError(f"{source}: not a regular file")
+        if path.exists() and path.stat().st_size > MAX_FILE_BYTES:
+            raise SceneError(f"{source}: larger than {MAX_FILE_BYTES} bytes: not a scene file")
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise SceneError(f"{source}: no such file") from None
     except OSError as err:
@@ -215,8 +225,8 @@ def apply_setting(data: dict, key: str, value, source: str, replace_forms: bool 
     replaces the base scene's amplitude). sections: the engines' option sections.
     """
     section, _, name = key.partition(".")
-    keys = KEYS.get(section) or {s.section: s.defaults for s in sections}.get(section, ())
-    if name not in keys:
+    options = {s.section: set(s.defaults) for s in sections}
+    if name not in KEYS.get(section, options.get(section, set())):
         raise SceneError(f"{source}: {key}: unknown key", key)
     table = data.setdefault(section, {})
     if not isinstance(table, dict):
@@ -283,6 +293,9 @@ def scene_from_dict(data: dict, source: str = "<scene>",
                  f"{xi0:.6g} m is not below the bead radius {column.radius:.6g} m")  # fmt: skip
     transient = run.number("transient_periods", 20.0, nonnegative=True)
     periods = run.number("periods", 20.0, positive=True)
+    if mea.boolean("response", True) and not (periods >= 1 and periods.is_integer()):
+        run.fail("periods", f"must be a whole number of drive periods (at least 1) when the "
+                 f"response is measured, got {periods!r}")  # fmt: skip
     if drive.ramp_periods > transient:
         drv.fail("ramp_periods", f"must not exceed run.transient_periods = {transient:g}")
     dt = run.table.get("dt", "auto")
@@ -347,7 +360,7 @@ def _in_range(reader: _Reader, key: str, derive):
 
 
 def _column(col: _Reader) -> Column:
-    n = col.integer("n_beads")
+    n = col.integer("n_beads", maximum=MAX_BEADS)
     gravity = col.number("gravity", DEFAULT_GRAVITY, positive=True)
     convention = col.choice("length_convention", params.LENGTH_CONVENTIONS, "paper")
     clip = col.boolean("clip_attractive", False)
@@ -392,5 +405,7 @@ def _drive(drv: _Reader, column: Column) -> Drive:
         drv.fail(which, f"the amplitude {amplitude:.6g} m is not below the bead radius "
                  f"{column.radius:.6g} m")  # fmt: skip
     phase = drv.number("phase", 0.0)
+    if abs(phase) > 2 * math.pi:
+        drv.fail("phase", f"must lie within [-2 pi, 2 pi] rad, got {phase!r}")
     ramp = drv.number("ramp_periods", 0.0, nonnegative=True)
     return Drive(kind, amplitude, omega, phase, ramp)

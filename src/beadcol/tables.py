@@ -10,6 +10,10 @@ import numpy as np
 import pandas as pd
 
 
+class OutputError(ValueError):
+    """An output path that cannot be written; str() is the one-line message."""
+
+
 def atomic_write_text(path: str | Path, text: str) -> None:
     """Write text to path through a temporary file in the same folder and a rename."""
     path = Path(path)
@@ -35,3 +39,18 @@ def write_trajectory(path: str | Path, z: np.ndarray, dt: float) -> None:
     """Top bead's height z (m) at t = n dt (s), n = 0..len(z)-1."""
     t = np.arange(z.size) * dt
     write_table(path, pd.DataFrame({"t_s": t, "z_top_m": z}))
+
+
+def probe_folder(folder: str | Path, flag: str) -> None:
+    """Make sure files can be written into folder (created if missing), before any work.
+
+    Raises a one-line ``OutputError`` naming the flag and the folder when they cannot.
+    """
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".probe.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as err:
+        raise OutputError(f"{flag}: {folder}: cannot write there: {err.strerror}") from None

@@ -7,19 +7,23 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from beadcol import engines as registry
-from beadcol.scene import SceneError, apply_setting, read_toml
+from beadcol.scene import ALTERNATIVES, SceneError, apply_setting, read_toml
 from beadcol.shipped import locate
 
 KINDS = ("response", "onset")
 SECTIONS = {"campaign", "set", "axis", "only", "onset"}
-CAMPAIGN_KEYS = {"name", "description", "scene", "engines", "kind"}
+CAMPAIGN_KEYS = {"name", "description", "scene", "engines", "kind", "max_cases"}
 AXIS_KEYS = {"key", "values", "start", "stop", "num", "spacing"}
+ONSET_KEYS = {"tolerance"}
+MAX_CASES = 10_000  # larger grids are refused unless campaign.max_cases allows them
+NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")  # a campaign name is a folder name
 
 
 @dataclass(frozen=True)
@@ -62,11 +66,14 @@ def _axis_values(source: str, i: int, axis: dict) -> tuple[str, list]:
     if not isinstance(key, str) or "." not in key:
         _fail(source, f"{where}.key", "must be a dotted scene key such as drive.Omega")
     if "values" in axis:
-        if {"start", "stop", "num"} & set(axis):
-            _fail(source, f"{where}.values", "give values or start/stop/num, not both")
+        if {"start", "stop", "num", "spacing"} & set(axis):
+            _fail(source, f"{where}.values", "give values or start/stop/num/spacing, not both")
         values = axis["values"]
         if not isinstance(values, list) or not values:
             _fail(source, f"{where}.values", "must be a non-empty list")
+        for j, value in enumerate(values):
+            if _member(value, values[:j]):
+                _fail(source, f"{where}.values", f"{value!r} is given twice")
         return key, values
     for name in ("start", "stop", "num"):
         if name not in axis:
@@ -79,12 +86,35 @@ def _axis_values(source: str, i: int, axis: dict) -> tuple[str, list]:
     spacing = axis.get("spacing", "linear")
     if num < 1 or spacing not in ("linear", "log") or (spacing == "log" and min(start, stop) <= 0):
         _fail(source, where, "num >= 1; spacing 'linear' or 'log' (log needs positive bounds)")
+    if num > 1 and start == stop:
+        _fail(source, where, f"start = stop gives {num} equal values")
     grid = np.geomspace(start, stop, num) if spacing == "log" else np.linspace(start, stop, num)
     return key, [float(x) for x in grid]
 
 
+def _form(key: str) -> tuple[str, tuple[str, ...]] | None:
+    """Return (section, forms) of a quantity that has several forms, else None."""
+    section, _, name = key.partition(".")
+    for forms in ALTERNATIVES:
+        if name in forms:
+            return section, forms
+    return None
+
+
+def _one_form_each(source: str, where: str, keys: list[str]) -> None:
+    """Refuse two keys that set one quantity (one key twice, or two of its forms)."""
+    seen: dict = {}
+    for key in keys:
+        quantity = _form(key) or key
+        if quantity in seen:
+            other = seen[quantity]
+            what = "twice" if other == key else f"with {other} (two forms of one quantity)"
+            _fail(source, f"{where} {key}", f"given {what}")
+        seen[quantity] = key
+
+
 def _member(value, values: list) -> bool:
-    """value is in values (numbers compared to 1e-9 relative, so 0.3 matches a grid's 0.3)."""
+    """Value is in values (numbers compared to 1e-9 relative, so 0.3 matches a grid's 0.3)."""
     number = isinstance(value, float | int) and not isinstance(value, bool)
     return any(
         math.isclose(value, v, rel_tol=1e-9)
@@ -104,60 +134,64 @@ def load_campaign(path: str | Path) -> Campaign:
     data = read_toml(path)
     for section in data:
         if section not in SECTIONS:
-            _fail(
-                source, f"[{section}]", f"unknown section (allowed: {', '.join(sorted(SECTIONS))})"
-            )
+            allowed = ", ".join(sorted(SECTIONS))
+            _fail(source, f"[{section}]", f"unknown section (allowed: {allowed})")
     head = data.get("campaign")
     if not isinstance(head, dict):
         _fail(source, "[campaign]", "missing section")
     for key in head:
         if key not in CAMPAIGN_KEYS:
-            _fail(source, f"campaign.{key}", "unknown key")
+            allowed = ", ".join(sorted(CAMPAIGN_KEYS))
+            _fail(source, f"campaign.{key}", f"unknown key (allowed: {allowed})")
+    name = head.get("name", Path(path).stem)
+    if not isinstance(name, str) or not NAME.match(name):
+        _fail(source, "campaign.name", "must be a name of letters, digits, '_', '.', '-' "
+              f"(at most 100, not starting with '.' or '-'), got {name!r}")  # fmt: skip
     kind = head.get("kind", "response")
     if kind not in KINDS:
         _fail(source, "campaign.kind", f"must be one of {KINDS}, got {kind!r}")
-    engines = head.get("engines", ["native"])
+    engines = head.get("engines", registry.names()[:1])
     known = registry.names()
-    if not isinstance(engines, list) or not engines or any(e not in known for e in engines):
+    if (not isinstance(engines, list) or not engines
+            or any(not isinstance(e, str) or e not in known for e in engines)):  # fmt: skip
         _fail(source, "campaign.engines",
               f"must be a list of engines from {', '.join(known)}, got {engines!r}")  # fmt: skip
+    for i, engine in enumerate(engines):
+        if engine in engines[:i]:
+            _fail(source, "campaign.engines", f"{engine!r} is listed twice")
+    max_cases = head.get("max_cases", MAX_CASES)
+    if isinstance(max_cases, bool) or not isinstance(max_cases, int) or max_cases < 1:
+        _fail(source, "campaign.max_cases", f"must be a positive integer, got {max_cases!r}")
     if "scene" not in head:
         _fail(source, "campaign.scene", "missing: the base scene file")
     if not isinstance(head["scene"], str):
         _fail(source, "campaign.scene", "must be the path of a scene file (a string)")
-    for name in ("set", "only", "onset"):
-        if not isinstance(data.get(name, {}), dict):
-            _fail(source, f"[{name}]", "must be a table")
+    for section in ("set", "only", "onset"):
+        if not isinstance(data.get(section, {}), dict):
+            _fail(source, f"[{section}]", "must be a table")
     if not isinstance(data.get("axis", []), list):
         _fail(source, "[[axis]]", "must be an array of tables")
+    tolerance = _onset_tolerance(source, kind, data.get("onset"))
     try:
         base_path, base_source = locate("scene", head["scene"], Path(path).parent)
         base = read_toml(base_path, base_source)
     except SceneError as err:
         raise SceneError(f"{source}: campaign.scene: {err}") from None
     sections = registry.option_sections()
-    for key, value in data.get("set", {}).items():
+    settings = data.get("set", {})
+    _one_form_each(source, "set", list(settings))
+    for key, value in settings.items():
         apply_setting(base, key, value, f"{source}: set", replace_forms=True, sections=sections)
     axes = [_axis_values(source, i, a) for i, a in enumerate(data.get("axis", []))]
-    only = data.get("only", {})
-    for engine, subset in only.items():
-        if engine not in engines or not isinstance(subset, dict):
-            _fail(source, f"only.{engine}", "must be a table for one of campaign.engines")
-        for key, values in subset.items():
-            if key not in dict(axes) or not isinstance(values, list):
-                _fail(source, f"only.{engine}.{key}", "must list values of one of the axes")
-    tolerance = None
-    if kind == "onset":
-        tolerance = data.get("onset", {}).get("tolerance", 1e-3)
-        if (
-            isinstance(tolerance, bool)
-            or not isinstance(tolerance, float | int)
-            or not (0 < tolerance < 0.5)
-        ):
-            _fail(source, "onset.tolerance", "must be a number between 0 and 0.5")
-    campaign = Campaign(head.get("name", Path(path).stem), kind, engines, axes, source=source,
-                        text=Path(path).read_text())  # fmt: skip
+    _one_form_each(source, "axis", [k for k, _ in axes])
+    size = math.prod(len(values) for _, values in axes) * len(engines)
+    if size > max_cases:
+        _fail(source, "[[axis]]", f"the grid has {size} cases, above campaign.max_cases = "
+              f"{max_cases}: raise it if that many are meant")  # fmt: skip
+    only = _only(source, data.get("only", {}), engines, dict(axes))
+    campaign = Campaign(name, kind, engines, axes, source=source, text=_text(path))
     keys = [k for k, _ in axes]
+    labels: dict[str, str] = {}
     for point in itertools.product(*(values for _, values in axes)):
         coords = dict(zip(keys, point, strict=True))
         label = " ".join(f"{k}={v}" for k, v in coords.items()) or "base"
@@ -179,7 +213,47 @@ def load_campaign(path: str | Path) -> Campaign:
                 key = f"onset-{_digest([resolved, engine, tolerance])}-{engine}"
             else:
                 key = f"{scene.scene_id}-{engine}"
+            if key in labels:
+                _fail(source, f"case {label}", f"is the same {engine} case as {labels[key]}")
+            labels[key] = label
             campaign.cases.append(
                 CaseSpec(key, label, registry.path_of(engine), scene_data, base_source, tolerance)
             )
     return campaign
+
+
+def _text(path) -> str:
+    return Path(path).read_bytes().decode("utf-8")  # read_toml has read it already
+
+
+def _onset_tolerance(source: str, kind: str, table) -> float | None:
+    """[onset] tolerance of an onset campaign (an [onset] table elsewhere is an error)."""
+    if kind != "onset":
+        if table is not None:
+            _fail(source, "[onset]", 'only for campaign.kind = "onset"')
+        return None
+    table = table or {}
+    for key in table:
+        if key not in ONSET_KEYS:
+            _fail(source, f"onset.{key}", f"unknown key (allowed: {', '.join(sorted(ONSET_KEYS))})")
+    tolerance = table.get("tolerance", 1e-3)
+    if isinstance(tolerance, bool) or not isinstance(tolerance, float | int) or not (
+        0 < tolerance < 0.5
+    ):
+        _fail(source, "onset.tolerance", "must be a number between 0 and 0.5")
+    return float(tolerance)
+
+
+def _only(source: str, only: dict, engines: list[str], axes: dict) -> dict:
+    """[only.ENGINE] subsets: every key an axis, every value a point of that axis."""
+    for engine, subset in only.items():
+        if engine not in engines or not isinstance(subset, dict):
+            _fail(source, f"only.{engine}", "must be a table for one of campaign.engines")
+        for key, values in subset.items():
+            if key not in axes or not isinstance(values, list) or not values:
+                _fail(source, f"only.{engine}.{key}", "must list values of one of the axes")
+            for value in values:
+                if not _member(value, axes[key]):
+                    _fail(source, f"only.{engine}.{key}",
+                          f"{value!r} is not a value of the axis {key}")  # fmt: skip
+    return only

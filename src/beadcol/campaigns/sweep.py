@@ -1,85 +1,31 @@
-"""Running a campaign: the resumable results store, local or Dask executors, progress."""
+"""Running a campaign: local worker processes or a Dask cluster, progress, resume.
+
+Workers die with the process that started them (``PR_SET_PDEATHSIG`` on Linux) and ignore
+Ctrl-C, which the main process handles; only the main process writes the results folder.
+"""
 
 from __future__ import annotations
 
-import json
+import ctypes
 import multiprocessing
-import platform
+import os
+import signal
 import sys
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
-from importlib import metadata
 from pathlib import Path
 
 from beadcol import engines
 from beadcol.campaigns.campaign import Campaign, CaseSpec
+from beadcol.campaigns.store import FolderLock, Store
 from beadcol.scene import SceneError
-from beadcol.tables import atomic_write_text, write_table
+from beadcol.tables import probe_folder, write_table
 
-
-class Store:
-    """One JSON file per finished case in ``DIR/cases``, written atomically (rename).
-
-    A case's file exists only once its result is complete, so a campaign killed at any
-    moment leaves finished cases and nothing half-written; temporary files are ignored.
-    """
-
-    def __init__(self, root: str | Path):
-        self.root = Path(root)
-        self.cases = self.root / "cases"
-
-    def load(self) -> dict[str, dict]:
-        """Finished cases by key."""
-        out = {}
-        for path in sorted(self.cases.glob("*.json")):
-            try:
-                row = json.loads(path.read_text())
-            except (OSError, json.JSONDecodeError):
-                continue  # not a result (cannot happen with atomic writes; never trusted)
-            if isinstance(row, dict) and "status" in row:
-                out[path.stem] = row
-        return out
-
-    def put(self, key: str, row: dict) -> None:
-        atomic_write_text(self.cases / f"{key}.json", json.dumps(row, default=_plain))
-
-    def prepare(self, campaign: Campaign) -> None:
-        """Record the campaign file and versions; refuse a folder of another campaign."""
-        self.cases.mkdir(parents=True, exist_ok=True)
-        recorded = self.root / "campaign.toml"
-        if recorded.exists() and recorded.read_text() != campaign.text:
-            raise SceneError(
-                f"{self.root}: holds the results of another campaign (its campaign.toml "
-                "differs); give another --out"
-            )
-        atomic_write_text(recorded, campaign.text)
-        used = sorted({case.engine for case in campaign.cases})
-        atomic_write_text(self.root / "versions.json", json.dumps(versions(used), indent=2) + "\n")
-
-
-def _plain(x):
-    return x.item() if hasattr(x, "item") else str(x)
-
-
-def versions(used: list[str] = ()) -> dict:
-    """Versions of everything a result depends on: Python, packages, the engines used."""
-    out = {"python": platform.python_version()}
-    for package in ("beadcol", "numpy", "numba", "scipy", "pandas"):
-        try:
-            out[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            out[package] = "not installed"
-    for name in used:
-        try:
-            cls = engines.get(name)
-            out[f"engine {cls.name}"] = cls.unavailable() and "unavailable" or cls.version()
-        except Exception as err:  # noqa: BLE001 - recorded, not fatal
-            out[f"engine {name}"] = f"unavailable: {err}"
-    return out
+PR_SET_PDEATHSIG = 1
 
 
 def run_case(spec: CaseSpec, workdir: str) -> dict:
-    """Run one case in a worker process; always returns a row."""
+    """Run one case in a worker process; always return a row."""
     from beadcol.campaigns.onset import onset_row
 
     scene = engines.scene_from_dict(spec.scene, spec.source)
@@ -90,17 +36,26 @@ def run_case(spec: CaseSpec, workdir: str) -> dict:
         else:
             row, _ = engines.run_engine(spec.engine, scene, Path(workdir))
     except Exception as err:  # noqa: BLE001 - a row, never a missing one
-        row = engines.base_row(scene, spec.engine)
+        row = engines.base_row(scene, engines.get(spec.engine).name)
         row.update(status="failed", message=f"{type(err).__name__}: {err}",
                    wall_time_s=time.perf_counter() - start)  # fmt: skip
     row["case"], row["case_key"] = spec.label, spec.key
     return row
 
 
-def make_executor(workers: int | None, scheduler: str | None) -> tuple[Executor, object]:
-    """Local worker processes, or the executor of a Dask cluster at ``scheduler``.
+def _worker_init(parent: int) -> None:
+    """Make a worker die with its parent and leave Ctrl-C to the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
 
-    Returns (executor, client); client is None for local processes.
+
+def make_executor(workers: int | None, scheduler: str | None) -> tuple[Executor, object]:
+    """Return local worker processes, or the executor of a Dask cluster, and its client.
+
+    The client is None for local processes.
     """
     if scheduler:
         try:
@@ -109,47 +64,79 @@ def make_executor(workers: int | None, scheduler: str | None) -> tuple[Executor,
             raise SceneError("--scheduler: dask.distributed is not installed") from None
         try:
             client = Client(scheduler, timeout=30)
-        except OSError as err:
+        except (OSError, ValueError, TypeError) as err:
             raise SceneError(f"--scheduler: cannot reach {scheduler}: {err}") from None
         return client.get_executor(), client
     context = multiprocessing.get_context("spawn")  # no inherited MPI or numba state
-    return ProcessPoolExecutor(max_workers=workers, mp_context=context), None
+    executor = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                   initializer=_worker_init, initargs=(os.getpid(),))  # fmt: skip
+    return executor, None
+
+
+def check_workers(workers: int | None) -> None:
+    """Refuse a worker count that is not a positive number."""
+    if workers is not None and workers < 1:
+        raise SceneError(f"--workers: must be at least 1, got {workers}")
 
 
 def sweep(campaign: Campaign, out: str | Path, workers: int | None = None,
           scheduler: str | None = None, retry_failed: bool = False,
-          progress: bool = True) -> list[dict]:  # fmt: skip
+          progress: bool = True, new_versions: bool = False) -> list[dict]:  # fmt: skip
     """Run the cases of a campaign that ``out`` does not hold yet; return all its rows."""
-    store = Store(out)
-    store.prepare(campaign)
-    done = store.load()
-    todo = [c for c in campaign.cases if c.key not in done
-            or (retry_failed and done[c.key].get("status") != "ok")]  # fmt: skip
-    todo = list({c.key: c for c in todo}.values())
-    workdir = str(Path(out).resolve() / "runs")
-    if todo:
-        executor, client = make_executor(workers, scheduler)
-        bar = _bar(len(todo), len(campaign.cases) - len(todo), progress)
-        failed = 0
-        try:
-            futures = {executor.submit(run_case, spec, workdir): spec for spec in todo}
-            for future in as_completed(futures):
-                row = future.result()
-                store.put(futures[future].key, row)
-                done[futures[future].key] = row
-                failed += row["status"] != "ok"
-                bar.set_postfix(failed=failed, refresh=False)
-                bar.update()
-        finally:
-            bar.close()
-            if client is None:
-                executor.shutdown(wait=True, cancel_futures=True)
-            else:  # a Dask ClientExecutor: shutdown(wait=False) cancels what is pending
-                executor.shutdown(wait=False)
-                client.close()
-    rows = [done[c.key] for c in {c.key: c for c in campaign.cases}.values()]
-    write_table(Path(out) / "results.csv", engines.rows_frame(rows))
+    check_workers(workers)
+    out = Path(out)
+    probe_folder(out, "--out")
+    with FolderLock(out, f"beadcol sweep {campaign.name}"):
+        store = Store(out)
+        store.prepare(campaign, new_versions)
+        done = store.load(campaign.cases)
+        todo = [c for c in campaign.cases if c.key not in done
+                or (retry_failed and done[c.key]["status"] != "ok")]  # fmt: skip
+        if todo:
+            _run(todo, len(campaign.cases), store, done, str(out.resolve() / "runs"), workers,
+                 scheduler, progress)  # fmt: skip
+        rows = [done[c.key] for c in campaign.cases]
+        write_table(out / "results.csv", engines.rows_frame(rows))
     return rows
+
+
+def _run(todo, total, store, done, workdir, workers, scheduler, progress) -> None:
+    executor, client = make_executor(workers, scheduler)
+    bar = _bar(len(todo), total - len(todo), progress)
+    failed = 0
+    try:
+        futures = {executor.submit(run_case, spec, workdir): spec for spec in todo}
+        for future in as_completed(futures):
+            row = future.result()
+            store.put(futures[future].key, row)
+            done[futures[future].key] = row
+            failed += row["status"] != "ok"
+            bar.set_postfix(failed=failed, refresh=False)
+            bar.update()
+    except BaseException:
+        _stop(executor, client)
+        raise
+    finally:
+        bar.close()
+    if client is None:
+        executor.shutdown(wait=True)
+    else:
+        executor.shutdown(wait=False)
+        client.close()
+
+
+def _stop(executor: Executor, client) -> None:
+    """Cancel what is pending and end local workers now (an error or Ctrl-C in the main)."""
+    if client is not None:
+        executor.shutdown(wait=False)
+        client.close()
+        return
+    processes = list(getattr(executor, "_processes", {}).values())
+    executor.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.kill()
+    for process in processes:
+        process.join(5)
 
 
 def _bar(total: int, skipped: int, enabled: bool):

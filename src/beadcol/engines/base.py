@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import math
+import platform
+from functools import cache
+from importlib import metadata
 from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 
@@ -22,14 +26,31 @@ COLUMNS = [
     "Omega", "b", "Gamma", "dt", "steps", "reciprocal_response", "response_phase",
     "response_spread", "separated", "wall_time_s", "engine_version", "separation_time",
     "dt_bound", "clip_attractive", "length_convention", "model", "scheme", "window", "source",
+    "versions",
 ]  # fmt: skip
+# The type of each column in a stored row (floats may be NaN; JSON gives ints for whole floats).
+COLUMN_TYPES: dict[str, type | tuple[type, ...]] = {
+    **dict.fromkeys(["scene_id", "engine", "status", "message", "drive_kind", "engine_version",
+                     "length_convention", "model", "scheme", "window", "source", "versions"],
+                    str),
+    **dict.fromkeys(["n_beads", "steps"], int),
+    **dict.fromkeys(["amplitude", "omega", "Omega", "b", "Gamma", "dt", "reciprocal_response",
+                     "response_phase", "response_spread", "wall_time_s", "separation_time",
+                     "dt_bound"], (int, float)),
+    **dict.fromkeys(["separated", "clip_attractive"], bool),
+}  # fmt: skip
+STATUSES = ("ok", "failed")
+PACKAGES = ("beadcol", "numpy", "numba", "scipy", "pandas")
 
 Row = dict[str, Any]
 
 
 class Outcome(NamedTuple):
-    """What ``Engine.run`` returns: the result row and, when the scene asks for it, the top
-    bead's height z (m) at t = n dt, n = 0..steps (else None)."""
+    """What ``Engine.run`` returns: the result row and, if asked for, the top bead's height.
+
+    The trajectory is the top bead's height z (m) at t = n dt, n = 0..steps, when the scene
+    asks for it (else None).
+    """
 
     row: Row
     trajectory: np.ndarray | None = None
@@ -84,7 +105,7 @@ class Engine:
 
     @classmethod
     def version(cls) -> str:
-        """The version of the code behind the engine ('' when it has none of its own)."""
+        """Return the version of the code behind the engine ('' when it has none of its own)."""
         return ""
 
     @classmethod
@@ -102,16 +123,18 @@ class Engine:
         raise NotImplementedError
 
     def row(self, scene: Scene) -> Row:
-        """The scene's columns of a result row, before the engine's numbers."""
+        """Return the scene's columns of a result row, before the engine's numbers."""
         return base_row(scene, self.name, self.model, self.scheme) | dict.fromkeys(self.columns, "")
 
     def options_of(self, scene: Scene) -> dict[str, Any]:
-        """The engine's options in this scene, defaults filled in."""
+        """Return the engine's options in this scene, defaults filled in ({} without options)."""
+        if self.options is None:
+            return {}
         return self.options.resolve(scene.options.get(self.options.section, {}))
 
     @staticmethod
     def failed(row: Row, reason: str) -> Outcome:
-        """A failed outcome with its reason."""
+        """Return a failed outcome with its reason."""
         row["status"], row["message"] = "failed", reason
         return Outcome(row, None)
 
@@ -128,12 +151,39 @@ def base_row(scene: Scene, engine: str, model: str = "", scheme: str = "") -> Ro
         "wall_time_s": 0.0, "engine_version": "", "separation_time": math.nan,
         "dt_bound": math.nan, "clip_attractive": col.clip_attractive,
         "length_convention": col.length_convention, "model": model, "scheme": scheme,
-        "window": scene.run.window, "source": scene.source,
+        "window": scene.run.window, "source": scene.source, "versions": package_versions(),
     }  # fmt: skip
 
 
+@cache
+def package_versions() -> str:
+    """Python's and the packages' versions a row depends on, as compact JSON."""
+    out = {"python": platform.python_version()}
+    for package in PACKAGES:
+        try:
+            out[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            out[package] = "not installed"
+    return json.dumps(out, separators=(",", ":"))
+
+
+def check_row(row: object) -> str:
+    """Why a stored row is not a well-formed result row ('' when it is)."""
+    if not isinstance(row, dict):
+        return "not a JSON object"
+    for column, kind in COLUMN_TYPES.items():
+        if column not in row:
+            return f"no {column}"
+        value = row[column]
+        if isinstance(value, bool) and kind is not bool or not isinstance(value, kind):
+            return f"{column} = {value!r} is not of type {getattr(kind, '__name__', 'number')}"
+    if row["status"] not in STATUSES:
+        return f"status = {row['status']!r} is not one of {', '.join(STATUSES)}"
+    return ""
+
+
 def rows_frame(rows: list[Row]) -> pd.DataFrame:
-    """Result rows as a table with the contract's columns first, then the engines' own."""
+    """Return result rows as a table with the contract's columns first, then the engines' own."""
     frame = pd.DataFrame(rows)
     extra = [c for c in frame.columns if c not in COLUMNS]
     return frame[[c for c in COLUMNS if c in frame.columns] + extra]

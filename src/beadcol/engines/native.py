@@ -23,7 +23,7 @@ class NativeEngine(Engine):
 
     @classmethod
     def version(cls) -> str:
-        """beadcol's own version."""
+        """Beadcol's own version."""
         from beadcol import __version__
 
         return __version__

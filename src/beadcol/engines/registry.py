@@ -66,7 +66,7 @@ def _by_name(name: str) -> type[Engine]:
 
 
 def get(engine: str | type[Engine]) -> type[Engine]:
-    """The engine class of a name, a "module:class" path, or a class."""
+    """Return the engine class of a name, a "module:class" path, or a class."""
     if isinstance(engine, type):
         return register(engine)
     if engine in _registered:
@@ -75,7 +75,7 @@ def get(engine: str | type[Engine]) -> type[Engine]:
 
 
 def path_of(engine: str | type[Engine]) -> str:
-    """What a fresh process needs to find the engine: its name, or "module:class"."""
+    """Return what a fresh process needs to find the engine: its name, or "module:class"."""
     cls = get(engine)
     if cls.name in BUILTIN or cls.name in _plugins():
         return cls.name
@@ -83,7 +83,7 @@ def path_of(engine: str | type[Engine]) -> str:
 
 
 def option_sections() -> list[OptionSection]:
-    """The scene sections of every engine that has one (engines that fail to load: none)."""
+    """List the scene sections of every engine that has one (engines that fail to load: none)."""
     out = []
     for name in names():
         try:

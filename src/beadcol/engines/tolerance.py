@@ -23,7 +23,7 @@ REGRESSION_TWIN = 1e-8
 
 
 def relation(a: Mapping, b: Mapping) -> str:
-    """What two engines differ in, from their ``model`` and ``scheme`` (rows or classes)."""
+    """Return what two engines differ in, from their ``model`` and ``scheme`` (rows or classes)."""
     models = {a["model"], b["model"]}
     if "continuum" in models and models != {"continuum"}:
         return "continuum, time domain" if "discrete" in models else "continuum"

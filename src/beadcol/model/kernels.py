@@ -27,8 +27,11 @@ OK, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
 
 @njit(**NJIT)
 def viscoelastic_force(xi, xidot, k, d, floor):
-    """The contact law: sqrt(xi) (k xi + d dxi/dt) per mass (m/s^2), at least floor
-    (0: clipped; -inf: not). The sweeps compute it as rest force plus increment."""
+    """Return the contact law: sqrt(xi) (k xi + d dxi/dt) per mass (m/s^2), at least floor.
+
+    floor is 0 for a clipped law, -inf for one that is not. The sweeps compute it as rest force
+    plus increment.
+    """
     xp = xi if xi > 0.0 else 0.0
     f = math.sqrt(xp) * (k * xp + d * xidot)
     return f if f > floor else floor
@@ -36,7 +39,7 @@ def viscoelastic_force(xi, xidot, k, d, floor):
 
 @njit(**NJIT)
 def elastic_increment(xi, dxi, xi_rest, root_rest, k):
-    """k (xi^1.5 - xi_rest^1.5) per mass (m/s^2): the Hertz force minus its rest value.
+    """K (xi^1.5 - xi_rest^1.5) per mass (m/s^2): the Hertz force minus its rest value.
 
     Computed from the overlap change dxi = xi - xi_rest as
     dxi (xi + sqrt(xi xi_rest) + xi_rest) / (sqrt(xi) + sqrt(xi_rest)), so a change many
@@ -51,8 +54,11 @@ def elastic_increment(xi, dxi, xi_rest, root_rest, k):
 
 @njit(**NJIT)
 def _kick_drift(u, v, j, a, kick, h):
-    """Bead j at acceleration a: the previous step's second half kick, this step's first
-    half kick (two additions, as LAMMPS does) and the drift."""
+    """Advance bead j at acceleration a: two half kicks and the drift.
+
+    The previous step's second half kick, this step's first half kick (two additions, as
+    LAMMPS does) and the drift.
+    """
     w = v[j] + kick * a
     w = w + 0.5 * h * a
     v[j] = w

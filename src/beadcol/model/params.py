@@ -117,7 +117,7 @@ class Column:
         return c
 
     def rest_overlaps(self, drive_kind: str) -> np.ndarray:
-        """Static overlaps xi_k (m): contact k carries the weight of beads k+1..N."""
+        """Return the static overlaps xi_k (m): contact k carries the weight of beads k+1..N."""
         load = (self.n_beads - np.arange(self.n_beads)) * self.mass * self.gravity
         return (load / (self.contact_prefactors(drive_kind) * self.mu)) ** (2.0 / 3.0)
 

@@ -131,8 +131,9 @@ def schedule(column: Column, drive: Drive, run: Run) -> tuple[float, float, int,
 
 
 class ColumnState:
-    """Displacements u (m) and half-step velocities v (m/s) of beads 1..N (index 0 unused:
-    the kernels take the driver's position and velocity at each step from the drive).
+    """Displacements u (m) and half-step velocities v (m/s) of beads 1..N (index 0 unused).
+
+    The kernels take the driver's position and velocity at each step from the drive.
 
     Starts from the rest state shifted to the driver's t = 0 position. Tests may set u and v
     (before the first advance) and v_limit, the bead speed (m/s) taken as a runaway.

@@ -19,7 +19,7 @@ _SERIES_TERMS = 30
 
 
 def _q(Omega, b):
-    """q = z^2/4 = (6/25) Omega^2 / (1 + i (2/3) b Omega) (dimensionless, complex)."""
+    """Q = z^2/4 = (6/25) Omega^2 / (1 + i (2/3) b Omega) (dimensionless, complex)."""
     Omega = np.asarray(Omega, dtype=complex)
     return 0.24 * Omega**2 / (1.0 + 1j * (2.0 / 3.0) * b * Omega)
 
@@ -197,7 +197,7 @@ def critical_amplitude(omega, length, kappa, gravity=9.81):
 
 
 def critical_Gamma(Omega, b=0.0):
-    """The paper's critical drive Gamma_c = A0_c omega^2 / g = |R^{-1}(Omega; b)|.
+    """Return the paper's critical drive Gamma_c = A0_c omega^2 / g = |R^{-1}(Omega; b)|.
 
     Parameters
     ----------

@@ -1,5 +1,7 @@
-"""Agreement between engines on one scene (one implementation, used by ``beadcol compare``
-and by the campaign report), with tolerances from what each pair differs in."""
+"""Agreement between engines on one scene, with tolerances from what each pair differs in.
+
+One implementation, used by ``beadcol compare`` and by the campaign report.
+"""
 
 from __future__ import annotations
 
@@ -18,8 +20,11 @@ NO_TOLERANCE = (math.nan, math.nan, "no stated tolerance for this pair")
 
 
 def declared(row: Mapping) -> dict:
-    """model, scheme and external of a row's engine: the row's own columns, else (results of
-    an older beadcol) the engine's declaration, else unknown."""
+    """Return model, scheme and external of a row's engine.
+
+    The row's own columns, else (results of an older beadcol) the engine's declaration, else
+    unknown.
+    """
     model, scheme = row.get("model"), row.get("scheme")
     try:
         cls = engines.get(str(row.get("engine")))
@@ -32,7 +37,7 @@ def declared(row: Mapping) -> dict:
 
 
 def pair_relation(a: Mapping, b: Mapping) -> str:
-    """What two rows' engines differ in ('' when one of them is unknown)."""
+    """Return what two rows' engines differ in ('' when one of them is unknown)."""
     da, db = declared(a), declared(b)
     return relation(da, db) if da["model"] and db["model"] else ""
 
@@ -56,18 +61,18 @@ def _finite(x) -> bool:
 
 
 def usable(row: Mapping) -> bool:
-    """A row that succeeded and measured a finite reciprocal response."""
+    """Return True for a row that succeeded and measured a finite reciprocal response."""
     return row.get("status") == "ok" and _finite(row.get("reciprocal_response"))
 
 
 def wrap_phase(dphi: float) -> float:
-    """A phase difference wrapped to (-pi, pi]."""
+    """Wrap a phase difference to (-pi, pi]."""
     wrapped = math.remainder(dphi, 2 * math.pi)  # [-pi, pi]
     return math.pi if wrapped == -math.pi else wrapped
 
 
 def scaled_error(a: float, b: float, rtol: float, atol: float) -> float:
-    """|a - b| / (atol + rtol |b|): at most 1 within tolerance (nan without a tolerance)."""
+    """Return |a - b| / (atol + rtol |b|): at most 1 within tolerance (nan without a tolerance)."""
     allowed = atol + rtol * abs(b)
     if math.isnan(allowed):
         return math.nan
@@ -76,7 +81,7 @@ def scaled_error(a: float, b: float, rtol: float, atol: float) -> float:
 
 
 def pair_agreement(a: Mapping, b: Mapping) -> dict:
-    """The agreement of two successful rows of one scene; b is the reference.
+    """Return the agreement of two successful rows of one scene; b is the reference.
 
     Relative difference (a - b)/b, phase difference wrapped to (-pi, pi], and the scaled
     error |a - b| / (atol + rtol |b|) against the pair's stated tolerance (passed if <= 1).

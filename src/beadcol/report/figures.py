@@ -85,13 +85,16 @@ def theory_lines(ax, Omega: np.ndarray, bs, colours: dict) -> None:
 
 
 def _uniform(values):
-    """The single value of a column, or None when it takes several (or none)."""
+    """Return the single value of a column, or None when it takes several (or none)."""
     distinct = {v for v in values if not (isinstance(v, float) and math.isnan(v))}
     return distinct.pop() if len(distinct) == 1 else None
 
 
 def discrete_lines(ax, Omega: np.ndarray, panel: pd.DataFrame, colours: dict) -> bool:
-    """The discrete linear |R^-1| per b when the panel has one N; False if it has several."""
+    """Draw the discrete linear |R^-1| per b when the panel has one N.
+
+    Returns True, or False (drawing nothing) if the panel has several.
+    """
     n_beads = _uniform(panel.n_beads)
     kinds = _uniform(panel.drive_kind)
     conventions = panel.get("length_convention", pd.Series(["paper"]))
@@ -106,8 +109,11 @@ def discrete_lines(ax, Omega: np.ndarray, panel: pd.DataFrame, colours: dict) ->
 
 
 def marker(rows: pd.DataFrame, engine: str) -> tuple[str, int, bool]:
-    """(marker, size, filled) of an engine: the main model filled circles, external codes
-    open squares (then other open shapes), linear response crosses, continuum pluses."""
+    """Return (marker, size, filled) of an engine.
+
+    The main model filled circles, external codes open squares (then other open shapes),
+    linear response crosses, continuum pluses.
+    """
     model = rows.loc[rows.engine == engine, "model"].iloc[0]
     if model in REFERENCE_MARKERS:
         return REFERENCE_MARKERS[model]
@@ -158,14 +164,14 @@ def _no_data(ax, what: str) -> None:
 
 
 def panels(plt, n: int, nrows: int = 1, height: float = 4.8, width: float = 7.5):
-    """A figure of n columns (one per drive kind) and nrows rows; axes as a 2-d array."""
+    """Return a figure of n columns (one per drive kind) and nrows rows; axes as a 2-d array."""
     fig, axes = plt.subplots(nrows, n, figsize=(width * n, height * nrows), squeeze=False,
                              sharex="col")  # fmt: skip
     return fig, axes
 
 
 def legend(ax, outside: bool = False) -> None:
-    """The axes' legend, inside (best place) or to the right of the axes."""
+    """Draw the axes' legend, inside (best place) or to the right of the axes."""
     if outside:
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     else:
@@ -173,6 +179,7 @@ def legend(ax, outside: bool = False) -> None:
 
 
 def save(plt, fig, path: Path) -> Path:
+    """Lay out the figure, save it to ``path`` at ``DPI`` dots per inch and close it."""
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
@@ -239,7 +246,7 @@ def _pair_values(table: pd.DataFrame, a: str, b: str) -> pd.DataFrame:
 
 
 def figure_pairs(table: pd.DataFrame) -> list[tuple[str, str]]:
-    """The pairs drawn: the first engine against every other, and the references' pairs."""
+    """List the pairs drawn: the first engine against every other, and the references' pairs."""
     pairs = dict.fromkeys(zip(table.engine_a, table.engine_b, table.relation, strict=True))
     first = next(iter(pairs))[0] if pairs else None
     return [(a, b) for a, b, relation in pairs if a == first or relation == "continuum"]

@@ -50,7 +50,7 @@ FINITE_AMPLITUDE = 0.1
 
 
 def _b_key(b) -> float:
-    """b rounded to 10 significant digits, so that one damping value is one group."""
+    """B rounded to 10 significant digits, so that one damping value is one group."""
     return float(f"{b:.10g}") if np.isfinite(b) else math.nan
 
 
@@ -68,7 +68,7 @@ def read_results(path: str | Path) -> pd.DataFrame:
 
 
 def read_frame(frame: pd.DataFrame) -> pd.DataFrame:
-    """Result rows with every column the report uses (missing ones empty), types tidied."""
+    """Return result rows with every column the report uses (missing ones empty), types tidied."""
     frame = frame.copy()
     for col in MAIN_COLUMNS + ["scene_id", *MODEL_COLUMNS]:
         if col not in frame.columns:
@@ -96,7 +96,7 @@ def read_frame(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def _ok(frame: pd.DataFrame, column: str | None = None) -> pd.DataFrame:
-    """The rows that succeeded (and have a finite ``column``)."""
+    """Return the rows that succeeded (and have a finite ``column``)."""
     keep = frame.status == "ok"
     if column is not None:
         keep &= np.isfinite(frame[column].astype(float))
@@ -104,13 +104,13 @@ def _ok(frame: pd.DataFrame, column: str | None = None) -> pd.DataFrame:
 
 
 def engines_of(frame: pd.DataFrame) -> list[str]:
-    """The engines of a frame, in pair order (a reference after what it is compared with)."""
+    """List the engines of a frame, in pair order (a reference after what it is compared with)."""
     first = frame.drop_duplicates("engine")
     return [r["engine"] for r in sorted(first.to_dict("records"), key=order)]
 
 
 def time_domain(frame: pd.DataFrame) -> list[str]:
-    """The engines of a frame that integrate the discrete column in time."""
+    """List the engines of a frame that integrate the discrete column in time."""
     return [e for e in engines_of(frame) if (frame.engine == e).any()
             and frame.loc[frame.engine == e, "model"].iloc[0] == "discrete"]  # fmt: skip
 

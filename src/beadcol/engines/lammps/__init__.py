@@ -30,7 +30,7 @@ class LammpsUnavailable(RuntimeError):
 
 @cache
 def lammps_module():
-    """The ``lammps`` module, with the MPI library of the environment loaded first."""
+    """Return the ``lammps`` module, with the MPI library of the environment loaded first."""
     lib = Path(sys.prefix) / "lib" / "libmpi.so.12"
     if lib.exists():
         ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
@@ -42,7 +42,7 @@ def lammps_module():
 
 
 def new_instance(log: str | Path | None = None):
-    """A LAMMPS instance writing its log to ``log`` (or nowhere)."""
+    """Return a new LAMMPS instance writing its log to ``log`` (or nowhere)."""
     lammps = lammps_module()
     args = ["-screen", "none", "-nocite", "-log", str(log) if log else "none"]
     return lammps.lammps(cmdargs=args)
@@ -60,7 +60,7 @@ def lammps_info() -> dict:
 
 
 def check_lammps() -> str:
-    """The LAMMPS version; raises LammpsUnavailable when a needed style is missing."""
+    """Return the LAMMPS version; raise LammpsUnavailable when a needed style is missing."""
     info = lammps_info()
     missing = [name for name, ok in info["styles"].items() if not ok]
     if missing:
@@ -78,7 +78,7 @@ def _error_line(err: Exception, log: Path) -> str:
 
 
 def open_deck(deck: Deck, log: Path):
-    """A LAMMPS instance with the deck's set-up done (everything before its run)."""
+    """Return a LAMMPS instance with the deck's set-up done (everything before its run)."""
     lmp = new_instance(log)
     try:
         lmp.commands_string(deck.setup)
@@ -89,7 +89,7 @@ def open_deck(deck: Deck, log: Path):
 
 
 def recorded(lmp, name: str, n: int) -> np.ndarray:
-    """A height (m) the deck recorded at steps 0..n-1 (``zrecord`` top bead, ``zbelow``)."""
+    """Return a height (m) the deck recorded at steps 0..n-1 (``zrecord`` top bead, ``zbelow``)."""
     lammps = lammps_module()
     z = np.array(lmp.numpy.extract_variable(name, vartype=lammps.LMP_VAR_VECTOR))
     if z.size != n:
@@ -98,7 +98,7 @@ def recorded(lmp, name: str, n: int) -> np.ndarray:
 
 
 def _health(z: np.ndarray, below: np.ndarray | None, radius: float, drive, dt: float) -> str:
-    """What makes LAMMPS' recorded run untrustworthy ('' when nothing does).
+    """Return what makes LAMMPS' recorded run untrustworthy ('' when nothing does).
 
     LAMMPS integrates absolute heights: when the drive moves a bead by less than the spacing
     of doubles at the top's height in one step, x + v dt rounds back to x and the motion is
@@ -147,7 +147,7 @@ class LammpsEngine(Engine):
 
     @classmethod
     def info(cls) -> list[str]:
-        """The GRANULAR styles the decks need, present or missing."""
+        """List the GRANULAR styles the decks need, present or missing."""
         styles = lammps_info()["styles"]
         return [f"{style:24} {'yes' if ok else 'MISSING'}" for style, ok in styles.items()]
 

@@ -24,7 +24,7 @@ PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")
 
 
 def pair_style(scene: Scene) -> str:
-    """The scene's ``[lammps] pair_style``."""
+    """Return the scene's ``[lammps] pair_style``."""
     return scene.options.get("lammps", {}).get("pair_style", PAIR_STYLES[0])
 
 

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Build the wheel, install it into a fresh virtual environment and use it from an empty
+# folder (not the checkout): the package must carry its templates, scenes and campaigns.
+set -euo pipefail
+PYTHON=${PYTHON:-python3}
+root=$(cd "$(dirname "$0")/.." && pwd)
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+"$PYTHON" -m venv "$work/venv"
+"$work/venv/bin/python" -m pip install --quiet --upgrade pip
+"$work/venv/bin/python" -m pip wheel --quiet --no-deps --wheel-dir "$work/dist" "$root"
+"$work/venv/bin/python" -m pip install --quiet "$work"/dist/beadcol-*.whl
+mkdir "$work/empty"
+cd "$work/empty"
+bin="$work/venv/bin"
+set -x
+"$bin/beadcol" info
+"$bin/beadcol" list
+"$bin/beadcol" run paper --engine native --engine linear --engine lammps \
+    --set column.n_beads=10 --set column.length=5.0 --set run.transient_periods=2 \
+    --set run.periods=4 --out paper.csv
+grep -q '^[0-9a-f]*,lammps,ok,' paper.csv
+"$bin/beadcol" sweep default --out default --workers 2
+"$bin/beadcol" report default
+test -s default/agreement_summary.csv && test -s default/response.png
+"$bin/beadcol" copy paper default --to edit
+test -s edit/paper.toml && test -s edit/default.toml
+! grep -q "$work/venv" default/results.csv  # rows name shipped scenes, not install paths

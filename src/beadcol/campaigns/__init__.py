@@ -1,0 +1,1 @@
+"""Campaigns: campaign files, the results store and sweep, the onset bisection, regression."""

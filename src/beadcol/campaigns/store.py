@@ -1,0 +1,185 @@
+"""A campaign's results folder: verified case files, one writer at a time, provenance.
+
+``DIR/cases/KEY.json`` holds the row of one finished case, written atomically; a file that
+does not prove to be the result of its key is set aside into ``DIR/rejected/`` and its case
+runs again. ``DIR/.beadcol.lock`` is an advisory lock (``flock``) held by the one process
+writing the folder and released when it exits or dies. ``DIR/versions.json`` holds the
+versions that made the cases; resuming under others is refused unless asked for.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+
+from beadcol import engines
+from beadcol.campaigns.campaign import Campaign, CaseSpec
+from beadcol.engines.base import check_row, package_versions
+from beadcol.scene import SceneError
+from beadcol.tables import atomic_write_text
+
+LOCK_NAME = ".beadcol.lock"
+# Files and folders a campaign folder may hold besides its cases.
+CAMPAIGN_FILES = {"campaign.toml", "versions.json", "cases", "runs", "rejected", LOCK_NAME}
+
+
+class FolderLock:
+    """An exclusive advisory lock on a folder, naming its holder; released on exit or death."""
+
+    def __init__(self, folder: str | Path, what: str):
+        self.path = Path(folder) / LOCK_NAME
+        self.what = what
+        self.handle = None
+
+    def __enter__(self) -> FolderLock:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        handle = open(self.path, "a+")  # noqa: SIM115 - held until __exit__
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            handle.close()
+            raise SceneError(
+                f"{self.path.parent}: in use by {holder}; wait for it or give another folder"
+            ) from None
+        handle.seek(0)
+        handle.truncate()
+        stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+        handle.write(f"{self.what} (pid {os.getpid()} on {socket.gethostname()}, since {stamp})")
+        handle.flush()
+        self.handle = handle
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.handle is not None:
+            self.handle.truncate(0)
+            self.handle.close()  # closing the file releases the lock
+            self.handle = None
+
+
+def _plain(x):
+    return x.item() if hasattr(x, "item") else str(x)
+
+
+class Store:
+    """The case files of a campaign folder, each verified before it is trusted."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        self.cases = self.root / "cases"
+        self.rejected = self.root / "rejected"
+
+    def prepare(self, campaign: Campaign, new_versions: bool = False) -> None:
+        """Record the campaign and versions; refuse another campaign's or a foreign folder."""
+        recorded = self.root / "campaign.toml"
+        if self.root.is_dir() and not recorded.exists():
+            foreign = sorted(p.name for p in self.root.iterdir() if p.name not in CAMPAIGN_FILES)
+            if foreign:
+                raise SceneError(
+                    f"{self.root}: holds files that are not a campaign's ({', '.join(foreign[:3])}"
+                    f"{', ...' if len(foreign) > 3 else ''}); give a new or empty folder"
+                )
+        if recorded.exists() and _read(recorded) != campaign.text:
+            raise SceneError(
+                f"{self.root}: holds the results of another campaign (its campaign.toml "
+                "differs); give another --out"
+            )
+        self.cases.mkdir(parents=True, exist_ok=True)
+        if not recorded.exists():
+            atomic_write_text(recorded, campaign.text)
+        self._record_versions(campaign, new_versions)
+
+    def _record_versions(self, campaign: Campaign, new_versions: bool) -> None:
+        path = self.root / "versions.json"
+        now = versions(sorted({c.engine for c in campaign.cases}))
+        if not path.exists():
+            atomic_write_text(path, json.dumps(now, indent=2) + "\n")
+            return
+        try:
+            made = json.loads(_read(path))
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise SceneError(f"{path}: not a versions file: {err}") from None
+        sets = [made] + made.get("later", []) if isinstance(made, dict) else [{}]
+        if any(_same(s, now) for s in sets):
+            return
+        if not new_versions:
+            first = next((k for k in now if sets[-1].get(k) != now[k]), "versions")
+            raise SceneError(
+                f"{self.root}: its cases were made with {first} {sets[-1].get(first, '-')}, "
+                f"this is {now.get(first)}; give --new-versions to add rows made with these "
+                "versions, or another --out"
+            )
+        made.setdefault("later", []).append(now)
+        atomic_write_text(path, json.dumps(made, indent=2) + "\n")
+
+    def load(self, cases: list[CaseSpec], say=None) -> dict[str, dict]:
+        """The finished cases by key; a file that is not its case's result is set aside."""
+        say = say or (lambda text: print(text, file=sys.stderr))
+        expected = {c.key: c for c in cases}
+        out = {}
+        for path in sorted(self.cases.glob("*.json")):
+            why = self._why_not(path, expected.get(path.stem))
+            if why:
+                self.set_aside(path, why, say)
+            else:
+                out[path.stem] = json.loads(path.read_bytes().decode("utf-8"))
+        return out
+
+    @staticmethod
+    def _why_not(path: Path, case: CaseSpec | None) -> str:
+        if case is None:
+            return "not a case of this campaign"
+        try:
+            row = json.loads(path.read_bytes().decode("utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            return f"unreadable ({type(err).__name__})"
+        why = check_row(row)
+        if why:
+            return why
+        name = engines.get(case.engine).name
+        checks = [("case_key", row.get("case_key"), case.key), ("case", row.get("case"), case.label),
+                  ("engine", row["engine"], name)]  # fmt: skip
+        if not case.key.startswith("onset-"):
+            checks.append(("scene_id", row["scene_id"], case.key.rsplit("-", 1)[0]))
+        for column, found, wanted in checks:
+            if found != wanted:
+                return f"its {column} {found!r} is not its case's {wanted!r}"
+        return ""
+
+    def set_aside(self, path: Path, why: str, say) -> None:
+        """Move a case file that cannot be trusted into ``rejected/``, and say so."""
+        self.rejected.mkdir(exist_ok=True)
+        target = self.rejected / f"{path.stem}.{time.strftime('%Y%m%dT%H%M%S')}.{os.getpid()}.json"
+        os.replace(path, target)
+        say(f"beadcol: set aside {path.relative_to(self.root)} ({why}); its case runs again")
+
+    def put(self, key: str, row: dict) -> None:
+        """Store a finished case's row, atomically."""
+        atomic_write_text(self.cases / f"{key}.json", json.dumps(row, default=_plain))
+
+
+def _read(path: Path) -> str:
+    return path.read_bytes().decode("utf-8", errors="replace")
+
+
+def _same(a: dict, b: dict) -> bool:
+    return {k: v for k, v in a.items() if k != "later"} == b
+
+
+def versions(used: list[str] = ()) -> dict:
+    """Versions of everything a result depends on: Python, packages, the engines used."""
+    out = json.loads(package_versions())
+    for name in used:
+        try:
+            cls = engines.get(name)
+            why = cls.unavailable()
+            out[f"engine {cls.name}"] = f"unavailable: {why}" if why else cls.version()
+        except Exception as err:  # noqa: BLE001 - recorded, not fatal
+            out[f"engine {name}"] = f"unavailable: {err}"
+    return out

@@ -1,0 +1,1 @@
+"""The studies of ``beadcol bench``: error against run time, stability, speed."""
