@@ -110,7 +110,7 @@ def _traffic(u, v, xi_rest, h, steps):
 def ceilings(n_beads: int, steps: int, repeats: int = 3) -> dict:
     """ns per bead of a numpy copy of the working set (u, v, xi_rest) and of `_traffic`."""
     n = n_beads
-    src, dst = np.random.rand(3 * n + 2), np.empty(3 * n + 2)
+    src, dst = np.random.default_rng(0).random(3 * n + 2), np.empty(3 * n + 2)
     copies = max(1, steps)
     best_copy = math.inf
     for _ in range(repeats):

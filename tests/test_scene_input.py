@@ -345,7 +345,8 @@ def test_compare_writes_its_outputs(outcomes):
     result, _, out = outcomes["compare"]
     assert "Traceback" not in result.stderr, result.stderr
     for name in ("results.csv", "agreement.csv", "response.png"):
-        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+        assert (out / name).is_file(), name
+        assert (out / name).stat().st_size > 0, name
     rows = _rows(out / "results.csv")
     assert {r["engine"] for r in rows} >= {"native", "linear", "bessel"}
     failed = [r for r in rows if r["status"] != "ok"]

@@ -266,7 +266,8 @@ def test_results_folder_records_versions_and_campaign_and_refuses_another(tmp_pa
     refused = beadcol("sweep", other, "--out", out, "--workers", 1)
     assert refused.returncode == 2
     lines = refused.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("beadcol: "), refused.stderr
+    assert len(lines) == 1, refused.stderr
+    assert lines[0].startswith("beadcol: "), refused.stderr
     assert str(out) in lines[0]
     assert "campaign" in lines[0]
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == recorded
@@ -313,7 +314,8 @@ def test_bad_campaign_is_one_line_exit_2_and_writes_nothing(name, bad_runs):
     campaign, out, done = bad_runs[name]
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("beadcol: "), done.stderr
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith("beadcol: "), done.stderr
     assert str(campaign) in lines[0]
     for part in BAD[name][1]:
         assert part in lines[0]

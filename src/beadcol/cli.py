@@ -11,6 +11,7 @@ import os
 import sys
 from pathlib import Path
 
+from beadcol.campaigns.sweep import SweepStopped
 from beadcol.scene import SceneError
 from beadcol.tables import OutputError, probe_folder
 
@@ -59,6 +60,7 @@ def _run_engines(scene, engines, workdir, progress=True):
 
 
 def cmd_run(args) -> int:
+    """Run one scene on the engines named; write the rows (and trajectories)."""
     from beadcol import engines
     from beadcol.engines import rows_frame
     from beadcol.tables import write_table, write_trajectory
@@ -82,6 +84,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
+    """Run every engine on one scene; write rows, agreement and the response figure."""
     from beadcol import engines
     from beadcol.campaigns.store import FolderLock
 
@@ -116,6 +119,7 @@ def _compare(scene, out: Path, names: list[str]) -> int:
 
 
 def cmd_sweep(args) -> int:
+    """Run a campaign into its results folder (only the cases not there yet)."""
     from beadcol.campaigns.sweep import check_workers, sweep
 
     check_workers(args.workers)
@@ -136,6 +140,7 @@ def _load_campaign(text: str):
 
 
 def cmd_regress(args) -> int:
+    """Rerun a campaign against a baseline, or write the baseline (--update)."""
     from beadcol.campaigns.regress import compare, make_baseline, read_baseline, reference_of
     from beadcol.campaigns.sweep import check_workers, sweep
     from beadcol.shipped import locate
@@ -185,6 +190,7 @@ def cmd_check(args) -> int:
 
 
 def cmd_report(args) -> int:
+    """Write the report's tables and figures of a campaign folder."""
     from beadcol.report import report
 
     probe_folder(args.folder, "folder")
@@ -197,7 +203,7 @@ STUDIES = ("precision", "stability", "speed")
 
 
 def cmd_bench(args) -> int:
-    """The error-against-run-time, stability and speed studies (CSV and PNG into --out)."""
+    """Run the error-against-run-time, stability and speed studies (CSV, PNG into --out)."""
     out = Path(args.out)
     probe_folder(out, "--out")
     for study in args.only or STUDIES:
@@ -219,7 +225,7 @@ def cmd_bench(args) -> int:
 
 
 def cmd_info(args) -> int:
-    """Each engine: its version, or why it cannot run here, and what it adds."""
+    """Print each engine: its version, or why it cannot run here, and what it adds."""
     from beadcol import engines
 
     missing = 0
@@ -243,7 +249,7 @@ def cmd_info(args) -> int:
 
 
 def cmd_list(args) -> int:
-    """The shipped scenes, campaigns and baselines, by name."""
+    """List the shipped scenes, campaigns and baselines, by name."""
     from beadcol.shipped import KINDS, names
 
     for kind in KINDS:
@@ -261,6 +267,7 @@ def cmd_copy(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser of every command."""
     parser = _Parser(prog="beadcol", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("run", help="run one scene on one or more engines")
@@ -281,8 +288,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", help="address of a Dask scheduler (tcp://host:8786)")
     p.add_argument("--retry-failed", action="store_true", help="rerun the failed cases too")
-    p.add_argument("--new-versions", action="store_true",
-                   help="resume a folder made with other versions (rows record their own)")
+    p.add_argument(
+        "--new-versions",
+        action="store_true",
+        help="resume a folder made with other versions (rows record their own)",
+    )
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("check", help="verify a campaign folder: every case once, valid, tables")
     p.add_argument("folder")
@@ -326,6 +336,8 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as err:  # a file that cannot be read or written, a full disk
         where = f"{err.filename}: " if err.filename else ""
         return _fail(f"{where}{err.strerror or err}", EXIT_INPUT)
+    except SweepStopped as err:
+        return _fail(str(err), EXIT_CHECK)
     except KeyboardInterrupt:
         return _fail("interrupted; finished cases are kept (rerun to resume)", EXIT_INTERRUPTED)
     except Exception as err:  # noqa: BLE001 - never a traceback

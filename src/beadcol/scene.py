@@ -63,7 +63,7 @@ class OptionSection:
     in_scene_id: bool = False
 
     def resolve(self, given: Mapping[str, Any]) -> dict[str, Any]:
-        """The section's values: defaults, then what the scene gives."""
+        """Return the section's values: defaults, then what the scene gives."""
         return {**self.defaults, **given}
 
 
@@ -127,7 +127,7 @@ class _Reader:
         return key in self.table
 
     def one_of(self, keys: tuple[str, ...]) -> str:
-        """The one key of ``keys`` the section gives (several or none: an error)."""
+        """Return the one key of ``keys`` the section gives (several or none: an error)."""
         present = [k for k in keys if k in self.table]
         if len(present) > 1:
             found = ", ".join(present)
@@ -198,7 +198,7 @@ def parse_override(text: str, source: str = "--set") -> tuple[str, str, object]:
 
 
 def read_toml(path: str | Path, source: str | None = None) -> dict:
-    """A TOML file as nested dicts; SceneError (naming the file) when it cannot be read."""
+    """Read a TOML file as nested dicts; SceneError (naming the file) when it cannot."""
     source = str(path) if source is None else source
     path = Path(path)
     try:
@@ -331,7 +331,7 @@ def scene_from_dict(data: dict, source: str = "<scene>",
 
 
 def _options(source: str, spec: OptionSection, table) -> dict[str, Any]:
-    """An engine's section, validated against its declaration, defaults filled in."""
+    """Validate an engine's section against its declaration; fill in the defaults."""
     reader = _Reader(source, spec.section, table, set(spec.defaults))
     for key, value in table.items():
         if key in spec.choices:

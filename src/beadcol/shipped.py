@@ -16,13 +16,13 @@ NAME = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
 def names(kind: str) -> list[str]:
-    """The shipped files of a kind, by name."""
+    """Return the shipped files of a kind, by name."""
     folder, suffix = KINDS[kind]
     return sorted(p.stem for p in (DATA / folder).glob(f"*{suffix}"))
 
 
 def shipped_path(kind: str, name: str) -> Path | None:
-    """The path of a shipped file of that name, or None."""
+    """Return the path of a shipped file of that name, or None."""
     folder, suffix = KINDS[kind]
     path = DATA / folder / f"{name}{suffix}"
     return path if NAME.match(name) and path.is_file() else None

@@ -237,8 +237,10 @@ def _onset_tolerance(source: str, kind: str, table) -> float | None:
         if key not in ONSET_KEYS:
             _fail(source, f"onset.{key}", f"unknown key (allowed: {', '.join(sorted(ONSET_KEYS))})")
     tolerance = table.get("tolerance", 1e-3)
-    if isinstance(tolerance, bool) or not isinstance(tolerance, float | int) or not (
-        0 < tolerance < 0.5
+    if (
+        isinstance(tolerance, bool)
+        or not isinstance(tolerance, float | int)
+        or not (0 < tolerance < 0.5)
     ):
         _fail(source, "onset.tolerance", "must be a number between 0 and 0.5")
     return float(tolerance)

@@ -36,7 +36,7 @@ def bisect_onset(
 
 
 def onset_row(scene, engine: str, tol: float, workdir) -> dict:
-    """The critical Gamma of a scene's frequency and column on one engine, as a result row.
+    """Find the critical Gamma of a scene's frequency and column on one engine, as a row.
 
     Time-domain engines bisect on the drive amplitude: a Gamma separates when the top
     contact opens after the transient. Response engines give the linear criterion

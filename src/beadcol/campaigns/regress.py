@@ -23,7 +23,7 @@ REQUIRED = ("case", "engine", "scene_id", "separated")
 
 
 def reference_of(campaign_engines: list[str], reference: str | None = None) -> str:
-    """The reference engine: the one named, else the campaign's only external engine."""
+    """Return the reference engine: the one named, else the campaign's only external one."""
     if reference is not None:
         if reference not in campaign_engines:
             raise SceneError(f"--reference: {reference!r} is not an engine of the campaign")
@@ -38,7 +38,7 @@ def reference_of(campaign_engines: list[str], reference: str | None = None) -> s
 
 
 def tolerances(engine: str, reference: str) -> dict[str, tuple[float, float]]:
-    """(rtol, atol) per checked column of an engine held to the reference's values."""
+    """Return (rtol, atol) per checked column of an engine held to the reference's values."""
     if engine == reference:
         tol = REGRESSION_SELF
     else:
@@ -49,7 +49,7 @@ def tolerances(engine: str, reference: str) -> dict[str, tuple[float, float]]:
 
 
 def make_baseline(rows: list[dict], reference: str) -> pd.DataFrame:
-    """A baseline from a campaign run: the reference's values of each case, for each engine."""
+    """Make a baseline from a campaign run: the reference's values of each case and engine."""
     frame = pd.DataFrame(rows)
     ref = frame[frame.engine == reference].set_index("case")
     out = []
@@ -69,7 +69,7 @@ def make_baseline(rows: list[dict], reference: str) -> pd.DataFrame:
 
 
 def read_baseline(path, source: str) -> pd.DataFrame:
-    """A baseline CSV, checked before anything runs; SceneError naming the file otherwise."""
+    """Read a baseline CSV and check it before anything runs (SceneError naming the file)."""
     try:
         baseline = pd.read_csv(path)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
@@ -91,7 +91,7 @@ def read_baseline(path, source: str) -> pd.DataFrame:
 
 
 def compare(baseline: pd.DataFrame, rows: list[dict]) -> pd.DataFrame:
-    """One line per baseline entry and checked quantity: baseline, now, moved or not."""
+    """Compare: one line per baseline entry and quantity: baseline, now, moved or not."""
     now = {(r["case"], r["engine"]): r for r in rows}
     out = []
     for _, base in baseline.iterrows():

@@ -1,15 +1,18 @@
 """A campaign's results folder: verified case files, one writer at a time, provenance.
 
-``DIR/cases/KEY.json`` holds the row of one finished case, written atomically; a file that
-does not prove to be the result of its key is set aside into ``DIR/rejected/`` and its case
-runs again. ``DIR/.beadcol.lock`` is an advisory lock (``flock``) held by the one process
-writing the folder and released when it exits or dies. ``DIR/versions.json`` holds the
-versions that made the cases; resuming under others is refused unless asked for.
+``DIR/cases/KEY.json`` holds the row of one finished case and its digest, written
+atomically; a file that does not prove to be the result of its key (its key, case, engine and
+scene id, every column of the right type, the digest of its content) is set aside into
+``DIR/rejected/`` and its case runs again. ``DIR/.beadcol.lock`` is an advisory lock
+(``flock``) held by the one process writing the folder, released when it exits or dies.
+``DIR/versions.json`` holds the versions that made the cases; resuming under others is
+refused unless asked for.
 """
 
 from __future__ import annotations
 
 import fcntl
+import hashlib
 import json
 import os
 import socket
@@ -119,7 +122,7 @@ class Store:
         atomic_write_text(path, json.dumps(made, indent=2) + "\n")
 
     def load(self, cases: list[CaseSpec], say=None) -> dict[str, dict]:
-        """The finished cases by key; a file that is not its case's result is set aside."""
+        """Return the finished cases by key; set aside a file that is not its case's result."""
         say = say or (lambda text: print(text, file=sys.stderr))
         expected = {c.key: c for c in cases}
         out = {}
@@ -142,8 +145,11 @@ class Store:
         why = check_row(row)
         if why:
             return why
+        if row.get("digest") != digest(row):
+            return "its digest does not match its content (edited or damaged)"
         name = engines.get(case.engine).name
-        checks = [("case_key", row.get("case_key"), case.key), ("case", row.get("case"), case.label),
+        checks = [("case_key", row.get("case_key"), case.key),
+                  ("case", row.get("case"), case.label),
                   ("engine", row["engine"], name)]  # fmt: skip
         if not case.key.startswith("onset-"):
             checks.append(("scene_id", row["scene_id"], case.key.rsplit("-", 1)[0]))
@@ -159,9 +165,18 @@ class Store:
         os.replace(path, target)
         say(f"beadcol: set aside {path.relative_to(self.root)} ({why}); its case runs again")
 
-    def put(self, key: str, row: dict) -> None:
-        """Store a finished case's row, atomically."""
-        atomic_write_text(self.cases / f"{key}.json", json.dumps(row, default=_plain))
+    def put(self, key: str, row: dict) -> dict:
+        """Store a finished case's row with its digest, atomically; return what was stored."""
+        row = json.loads(json.dumps(row, default=_plain))  # plain JSON values only
+        row["digest"] = digest(row)
+        atomic_write_text(self.cases / f"{key}.json", json.dumps(row))
+        return row
+
+
+def digest(row: dict) -> str:
+    """SHA-256 of a row's content (without its own digest), in canonical JSON."""
+    content = {k: v for k, v in row.items() if k != "digest"}
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
 
 
 def _read(path: Path) -> str:
@@ -173,7 +188,7 @@ def _same(a: dict, b: dict) -> bool:
 
 
 def versions(used: list[str] = ()) -> dict:
-    """Versions of everything a result depends on: Python, packages, the engines used."""
+    """Return the versions a result depends on: Python, packages, the engines used."""
     out = json.loads(package_versions())
     for name in used:
         try:

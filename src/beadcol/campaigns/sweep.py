@@ -13,6 +13,7 @@ import signal
 import sys
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from beadcol import engines
@@ -22,6 +23,11 @@ from beadcol.scene import SceneError
 from beadcol.tables import probe_folder, write_table
 
 PR_SET_PDEATHSIG = 1
+MAX_WORKER_DEATHS = 3  # executors started anew when a worker process dies, per sweep
+
+
+class SweepStopped(RuntimeError):
+    """The sweep could not go on (workers keep dying); the finished cases are stored."""
 
 
 def run_case(spec: CaseSpec, workdir: str) -> dict:
@@ -101,23 +107,40 @@ def sweep(campaign: Campaign, out: str | Path, workers: int | None = None,
 
 
 def _run(todo, total, store, done, workdir, workers, scheduler, progress) -> None:
-    executor, client = make_executor(workers, scheduler)
+    """Run the cases on fresh executors, a new one when a worker process dies (killed)."""
     bar = _bar(len(todo), total - len(todo), progress)
-    failed = 0
+    failed, deaths = 0, 0
     try:
-        futures = {executor.submit(run_case, spec, workdir): spec for spec in todo}
-        for future in as_completed(futures):
-            row = future.result()
-            store.put(futures[future].key, row)
-            done[futures[future].key] = row
-            failed += row["status"] != "ok"
-            bar.set_postfix(failed=failed, refresh=False)
-            bar.update()
-    except BaseException:
-        _stop(executor, client)
-        raise
+        while todo:
+            executor, client = make_executor(workers, scheduler)
+            try:
+                futures = {executor.submit(run_case, spec, workdir): spec for spec in todo}
+                for future in as_completed(futures):
+                    key = futures[future].key
+                    row = done[key] = store.put(key, future.result())
+                    failed += row["status"] != "ok"
+                    bar.set_postfix(failed=failed, refresh=False)
+                    bar.update()
+            except BrokenProcessPool as err:  # a worker was killed: its case was not stored
+                _stop(executor, client)
+                deaths += 1
+                if deaths > MAX_WORKER_DEATHS:
+                    raise SweepStopped(
+                        f"worker processes died {deaths} times ({err}); the finished cases "
+                        "are kept: rerun to resume"
+                    ) from None
+                todo = [spec for spec in todo if spec.key not in done]
+                continue
+            except BaseException:
+                _stop(executor, client)
+                raise
+            _close(executor, client)
+            todo = []
     finally:
         bar.close()
+
+
+def _close(executor: Executor, client) -> None:
     if client is None:
         executor.shutdown(wait=True)
     else:

@@ -54,9 +54,8 @@ def check_folder(folder: Path, campaign_file: Path | None = None) -> tuple[list[
                             + "; ".join(f"{v} {p}" for p, v in sorted(sets)))  # fmt: skip
     problems += _results_problems(folder / "results.csv", rows)
     problems += _report_problems(folder)
-    summary = (
-        f"{folder}: {len(expected)} cases, {len(rows)} present and valid; "
-        + ("no problems" if not problems else f"{len(problems)} problems")
+    summary = f"{folder}: {len(expected)} cases, {len(rows)} present and valid; " + (
+        "no problems" if not problems else f"{len(problems)} problems"
     )
     return problems, summary
 

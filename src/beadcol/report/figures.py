@@ -246,10 +246,17 @@ def _pair_values(table: pd.DataFrame, a: str, b: str) -> pd.DataFrame:
 
 
 def figure_pairs(table: pd.DataFrame) -> list[tuple[str, str]]:
-    """List the pairs drawn: the first engine against every other, and the references' pairs."""
+    """Return the pairs drawn: the first engine against the others, the references' pairs.
+
+    The first engine against the continuum is left out when a linear response engine is
+    there too: the linear vs continuum pair shows the same (finite N) difference.
+    """
     pairs = dict.fromkeys(zip(table.engine_a, table.engine_b, table.relation, strict=True))
     first = next(iter(pairs))[0] if pairs else None
-    return [(a, b) for a, b, relation in pairs if a == first or relation == "continuum"]
+    references = [(a, b) for a, b, relation in pairs if relation == "continuum"]
+    mine = [(a, b) for a, b, relation in pairs if a == first
+            and (relation != "continuum, time domain" or not references)]  # fmt: skip
+    return mine + references
 
 
 def agreement_figure(table: pd.DataFrame, path: Path) -> Path:

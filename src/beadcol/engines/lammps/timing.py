@@ -1,0 +1,104 @@
+"""Timing of one LAMMPS run, and what LAMMPS' log says about it (for the speed study).
+
+``time_run(scene, workdir, remove=())`` renders the scene's deck into ``workdir`` as the
+engine does, sets it up on a fresh instance, removes the named fixes, times the deck's run
+command alone (``run STEPS post yes``; wall and this thread's CPU seconds, so LAMMPS' run
+set-up is included, the deck's rendering and the instance are not) and parses the log:
+"Loop time", the "MPI task timing breakdown" (seconds and fractions per section), CPU use,
+neighbor-list builds, ghost atoms and LAMMPS' memory estimate (MiB).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from beadcol.engines.lammps import LammpsEngine, open_deck, render
+from beadcol.scene import Scene
+
+SECTIONS = ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")
+
+_LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms", re.M)
+_CPU = re.compile(r"^(\S+)% CPU use", re.M)
+_BUILDS = re.compile(r"^Neighbor list builds = (\d+)", re.M)
+_GHOSTS = re.compile(r"^Nghost:\s+(\S+)", re.M)
+_MEMORY = re.compile(r"^Per MPI rank memory allocation \(min/avg/max\) = \S+ \| (\S+)", re.M)
+
+
+def parse_log(text: str) -> dict:
+    """Parse the last run of a LAMMPS log (its summary is printed with ``post yes``).
+
+    Returns the loop time (s), the number of ranks, per section its seconds and fraction
+    of the loop time, CPU use (fraction), neighbor-list builds, ghost atoms and LAMMPS'
+    memory estimate per rank (MiB). ValueError when the log has no timing breakdown.
+    """
+    loops = list(_LOOP.finditer(text))
+    if not loops:
+        raise ValueError("no 'Loop time' line in the LAMMPS log")
+    tail = text[loops[-1].start() :]
+    out = {"loop_seconds": float(loops[-1].group(1)), "procs": int(loops[-1].group(2))}
+    head = tail.find("MPI task timing breakdown")
+    if head < 0:
+        raise ValueError("no 'MPI task timing breakdown' in the LAMMPS log (run without post?)")
+    for line in tail[head:].splitlines()[3:]:
+        fields = [f.strip() for f in line.split("|")]
+        if len(fields) != 6 or fields[0] not in SECTIONS:
+            break
+        name = fields[0].lower()
+        out[f"{name}_seconds"] = float(fields[2])
+        out[f"{name}_fraction"] = float(fields[5]) / 100.0
+    for section in SECTIONS:
+        if f"{section.lower()}_fraction" not in out:
+            raise ValueError(f"section {section} missing from the LAMMPS timing breakdown")
+    found = _CPU.search(tail)
+    out["cpu_use"] = float(found.group(1)) / 100.0 if found else math.nan
+    found = _BUILDS.search(tail)
+    out["neighbor_builds"] = int(found.group(1)) if found else -1
+    found = _GHOSTS.search(tail)
+    out["ghosts"] = float(found.group(1)) if found else math.nan
+    memory = list(_MEMORY.finditer(text[: loops[-1].start()]))
+    out["lammps_memory_mib"] = float(memory[-1].group(1)) if memory else math.nan
+    return out
+
+
+def time_run(scene: Scene, workdir: Path, remove: Sequence[str] = ()) -> dict:
+    """Time the run command of the scene's deck on a fresh LAMMPS instance.
+
+    ``remove``: fixes of the deck to remove before the run, where the deck has them (a
+    diagnostic of their cost: ``record`` and ``record_below`` record the heights, ``drive``
+    moves the driven bead). Returns ``seconds`` and ``cpu_seconds`` of the run command,
+    ``steps``, ``dt`` (s), ``z_top`` (the top bead's final height, m); ``breakdown``, the
+    parsed log; ``columns``, this engine's columns of the speed table; ``compare``, further
+    timings of the run (s) to compare with other engines: ``loop``, LAMMPS' loop time.
+    """
+    workdir = Path(workdir)
+    deck = render(scene, workdir)
+    log = workdir / "log.lammps"
+    lmp = open_deck(deck, log)
+    try:
+        for fix in remove:
+            if re.search(rf"^fix\s+{re.escape(fix)}\s", deck.setup, re.M):
+                lmp.command(f"unfix {fix}")
+        start, cpu = time.perf_counter(), time.thread_time()
+        lmp.command(f"run {deck.steps} post yes")
+        seconds, cpu = time.perf_counter() - start, time.thread_time() - cpu
+        z_top = float(lmp.extract_variable("ztop"))
+    finally:
+        lmp.close()
+    info = parse_log(log.read_text(errors="replace"))
+    name = LammpsEngine.name
+    columns = {
+        f"{name}_cpu_use": info["cpu_use"],
+        f"{name}_loop_seconds": info["loop_seconds"],
+        f"{name}_setup_seconds": seconds - info["loop_seconds"],
+        **{f"{s.lower()}_fraction": info[f"{s.lower()}_fraction"] for s in SECTIONS},
+        "neighbor_builds": info["neighbor_builds"],
+    }
+    return {
+        "seconds": seconds, "cpu_seconds": cpu, "steps": deck.steps, "dt": deck.dt,
+        "z_top": z_top, "breakdown": info, "columns": columns,
+        "compare": {"loop": info["loop_seconds"]},
+    }  # fmt: skip
