@@ -33,7 +33,8 @@ def test_lammps_has_the_native_error_at_the_same_setting(tables):
                               values="relative_error").dropna()  # fmt: skip
     assert ((pivot.lammps - pivot.native).abs() <= 1e-9 + 1e-6 * pivot.native).all()
     cheapest = tables["precision_cheapest"]
-    assert cheapest.reached.all() and (cheapest.native_relative_error < TARGET).all()
+    assert cheapest.reached.all()
+    assert (cheapest.native_relative_error < TARGET).all()
     assert (abs(cheapest.lammps_relative_error - cheapest.native_relative_error) < 1e-9).all()
 
 

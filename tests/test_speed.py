@@ -1,15 +1,18 @@
-"""The speed benchmark (harness/speed.py) in quick mode: files, columns, sane numbers, memory.
+"""The speed study (beadcol.studies.speed) in quick mode: files, columns, sane numbers, memory.
 
 Timings are for the benchmark, not for tests: only positivity and finiteness are asserted.
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
 import pytest
 
 import beadcol.engines.lammps as lammps_engine
+from beadcol import engines
+from beadcol.engines.lammps import timing
 from beadcol.studies import speed
 
 
@@ -27,7 +30,8 @@ def test_files_exist(quick):
     out, frames = quick
     for name in ("speed.csv", "memory.csv", "linear_cost.csv", "lammps_breakdown.csv",
                  "speed.png", "memory.png", "speed_summary.md"):  # fmt: skip
-        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+        assert (out / name).is_file(), name
+        assert (out / name).stat().st_size > 0, name
     assert set(frames) >= {"speed", "memory", "linear_cost"}
     assert "What bounds LAMMPS" in frames["speed"].attrs["summary"]
 
@@ -42,14 +46,16 @@ def test_speed_table(quick):
         "modify_fraction", "other_fraction",
     ]  # fmt: skip
     assert not set(required) - set(df.columns)
-    assert sorted(set(df["n_beads"])) == list(speed.QUICK_SIZES)
+    assert sorted(set(df["n_beads"])) == speed.load_study().sizes(quick=True)
     assert set(df["damping"]) == {"none", "viscoelastic"}
     timings = [c for c in df.columns if c.endswith(("_seconds", "_ns_per_bead_step"))]
     timings += ["ratio_lammps_over_native", "dt", "steps"]
     values = df[[c for c in timings if c != "lammps_setup_seconds"]].to_numpy(float)
-    assert np.all(np.isfinite(values)) and np.all(values > 0)
-    fractions = df[[f"{s.lower()}_fraction" for s in speed.SECTIONS]].to_numpy(float)
-    assert np.all(fractions >= 0) and np.all(np.abs(fractions.sum(axis=1) - 1) < 0.01)
+    assert np.all(np.isfinite(values))
+    assert np.all(values > 0)
+    fractions = df[[f"{s.lower()}_fraction" for s in timing.SECTIONS]].to_numpy(float)
+    assert np.all(fractions >= 0)
+    assert np.all(np.abs(fractions.sum(axis=1) - 1) < 0.01)
     # the same scene on both engines: same trajectory to round-off of the absolute heights
     assert np.all(np.abs(df["top_z_difference_m"]) < 1e-8)
 
@@ -71,7 +77,8 @@ def test_linear_cost(quick):
     lin = pd.read_csv(out / "linear_cost.csv")
     row = lin[(lin["n_beads"] == 10_000) & (lin["n_frequencies"] == 1000)]
     assert len(row) == 1
-    assert math.isfinite(row["seconds"].iloc[0]) and row["seconds"].iloc[0] > 0
+    assert math.isfinite(row["seconds"].iloc[0])
+    assert row["seconds"].iloc[0] > 0
 
 
 def test_parse_log_breakdown():
@@ -90,10 +97,46 @@ Other   |            | 0.002776   |            |       |  2.57
 Nghost:              0 ave           0 max           0 min
 Neighbor list builds = 0
 """
-    info = speed.parse_log(text)
+    info = timing.parse_log(text)
     assert info["loop_seconds"] == pytest.approx(0.108031)
     assert info["pair_fraction"] == pytest.approx(0.7823)
     assert info["other_seconds"] == pytest.approx(0.002776)
-    assert info["neighbor_builds"] == 0 and info["ghosts"] == 0
+    assert info["neighbor_builds"] == 0
+    assert info["ghosts"] == 0
     with pytest.raises(ValueError, match="breakdown"):
-        speed.parse_log(text.split("MPI task")[0])
+        timing.parse_log(text.split("MPI task")[0])
+
+
+def test_study_data_names_the_engines():
+    """The study's engines, their roles and their timing functions come from its data file."""
+    study = speed.load_study()
+    assert study.reference == "native"
+    assert study.externals == ("lammps",)
+    assert not engines.get(study.reference).external
+    assert study.functions["lammps"] is timing.time_run
+    assert {v.name for v in study.variants_of("lammps", every_size=True)} == {"norecord", "classic"}
+    assert {v.name for v in study.variants_of("lammps")} == {"norecord", "classic", "nodrive"}
+
+
+def test_paper_scene_scaled_to_n_beads():
+    study = speed.load_study()
+    scene = speed.speed_scene(study, 1000, "viscoelastic", 100)
+    paper = speed.speed_scene(study, 100, "viscoelastic", 100)
+    assert scene.column.n_beads == 1000
+    assert scene.column.length == pytest.approx(10 * paper.column.length, rel=1e-12)
+    assert scene.column.radius == pytest.approx(paper.column.radius, rel=1e-12)  # same beads
+    assert scene.column.kappa == pytest.approx(10 * paper.column.kappa, rel=1e-12)
+    assert scene.column.b == pytest.approx(paper.column.b, rel=1e-12)
+    assert speed.speed_scene(study, 1000, "none", 100).column.b == 0
+
+
+def test_an_engine_without_a_timing_function_is_timed_through_run_engine(tmp_path):
+    study = speed.load_study()
+    generic = replace(study, functions={})
+    scene = speed.speed_scene(study, 10, "none", 200)
+    result = speed.timed(generic, "native", scene, tmp_path, quick=True)
+    assert result["steps"] == 200
+    assert result["seconds"] > 0
+    assert math.isnan(result["z_top"])  # no trajectory recorded
+    # the native timing function integrates the same steps
+    assert speed.measure(study, "native", scene, tmp_path)["steps"] == 200

@@ -1,12 +1,19 @@
-"""The stability suite (harness/stability.py) in quick mode: a row for every scene and engine,
-ok rows pass their accuracy check, and the behaviour measured for each hard scene.
+"""The stability suite (beadcol.studies.stability) in quick mode: a row for every scene and
+engine, ok rows pass their accuracy check, and the behaviour measured for each hard scene.
 
-The suite runs once per module (about 10 s: native with its dt/2 reruns on one thread, LAMMPS
-where it fits the quick budget on the other). Tolerances are stated beside each assertion;
-the numbers in the comments are those measured in the quick mode.
+The suite runs once per module, as ``beadcol bench --quick --only stability`` from an empty
+folder (about 10 s: native with its dt/2 reruns on one thread, LAMMPS where it fits the
+quick budget on the other); its scenes are package data. Tolerances are stated beside each
+assertion; the numbers in the comments are those measured in the quick mode.
 """
 
 import math
+import shutil
+import subprocess
+import sys
+from dataclasses import replace
+from importlib import resources
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -15,6 +22,7 @@ import beadcol.engines.lammps as lammps_engine
 from beadcol import engines
 from beadcol.engines import run_engine, scene_from_dict
 from beadcol.model.solver import STEP_FRACTION
+from beadcol.scene import SceneError
 from beadcol.studies import stability
 
 STATUSES = {"ok", "failed", "refused", "skipped"}
@@ -28,11 +36,33 @@ def _lammps_missing() -> str:
     return ""
 
 
+def _beadcol() -> list[str]:
+    found = shutil.which("beadcol", path=str(Path(sys.executable).parent))
+    return [found] if found else [sys.executable, "-m", "beadcol"]
+
+
 @pytest.fixture(scope="module")
-def suite(tmp_path_factory):
-    out = tmp_path_factory.mktemp("stability")
-    frame = stability.run_suite(out, quick=True, progress=False)
-    return out, frame
+def bench(tmp_path_factory):
+    """``beadcol bench --quick --only stability --out out`` run from an empty folder."""
+    cwd = tmp_path_factory.mktemp("empty")
+    done = subprocess.run(
+        [*_beadcol(), "bench", "--quick", "--only", "stability", "--out", "out"],
+        cwd=cwd, capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    return cwd, done
+
+
+@pytest.fixture(scope="module")
+def suite(bench):
+    cwd, done = bench
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = cwd / "out"
+    return out, pd.read_csv(out / "stability.csv")
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return stability.load_suite().scenes
 
 
 @pytest.fixture(scope="module")
@@ -54,15 +84,66 @@ def lammps_row(table, scene):
 # --- the suite's definition ----------------------------------------------------------------
 
 
-def test_suite_definition():
-    names = [sc.name for sc in stability.SUITE]
+def test_bench_runs_from_an_empty_folder(bench, scenes):
+    """The suite's data is package data: the command needs no file of the working folder."""
+    cwd, done = bench
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "wrote the studies into out" in done.stdout + done.stderr
+    assert [p.name for p in cwd.iterdir()] == ["out"]
+    frame = pd.read_csv(cwd / "out" / "stability.csv")
+    assert len(frame) == sum(len(sc.engines) for sc in scenes)
+
+
+def test_scene_files_are_all_read_and_valid(scenes):
+    folder = resources.files("beadcol") / "data" / "studies" / "stability"
+    shipped = sorted(p.name for p in folder.iterdir() if p.name.endswith(".toml"))
+    assert len(shipped) == 20
+    assert [Path(sc.source).name for sc in scenes] == shipped  # every file, in name order
+    refused = set()
+    for sc in scenes:
+        for quick in (False, True):
+            data = sc.data(quick)
+            if data is None:
+                assert quick, sc.name
+                continue
+            try:
+                scene_from_dict(data, sc.name)
+            except SceneError:
+                refused.add(sc.name)
+    # the scenes the scene validation refuses on purpose (their rows say why)
+    assert refused == {"large column, damped", "strong drive on the paper column",
+                       "overdamped, undamped step rule"}  # fmt: skip
+
+
+def test_a_bad_scene_file_names_the_file_and_the_key(tmp_path):
+    good = stability.scene_files()[0].read_text()
+    for extra, key in (('quantity = "sometimes"\n', "quantity"), ('colour = "red"\n', "colour"),
+                       ('engines = ["native", "linear"]\n', "engines"),
+                       ('derive = "by magic"\n', "derive")):  # fmt: skip
+        text = "\n".join(ln for ln in good.splitlines() if not ln.startswith(key)) + "\n"
+        path = tmp_path / f"bad_{key}.toml"
+        path.write_text(extra + text)
+        with pytest.raises(SceneError, match=f"bad_{key}.toml: {key}"):
+            stability.read_scene(path)
+    path = tmp_path / "bad_set.toml"
+    path.write_text(good + '\n[set]\n"column.colour" = 1\n')
+    with pytest.raises(SceneError, match="column.colour"):
+        stability.read_scene(path)
+
+
+def test_suite_definition(scenes):
+    names = [sc.name for sc in scenes]
     assert len(names) == len(set(names))
-    for sc in stability.SUITE:
+    for sc in scenes:
         assert set(sc.engines) <= set(engines.names()), sc.name
-        assert sc.tests and sc.quantity in stability.QUANTITIES
+        assert not engines.get(sc.checked).external
+        assert all(engines.get(e).external for e in sc.compared)
+        assert sc.tests
+        assert sc.quantity in stability.QUANTITIES
         assert sc.data(quick=False) is not None
         if sc.quick is None:
-            assert sc.data(quick=True) is None and sc.full_only, sc.name
+            assert sc.data(quick=True) is None, sc.name
+            assert sc.full_only, sc.name
     # the brief's scenes are all there
     for name in ("stiff contacts", "single bead", "two beads", "large column, undamped",
                  "strong drive, Gamma = 3", "strong drive, Gamma = 10", "overdamped contacts",
@@ -72,8 +153,8 @@ def test_suite_definition():
         assert name in names
 
 
-def test_full_mode_sizes():
-    full = {sc.name: sc.data(quick=False) for sc in stability.SUITE}
+def test_full_mode_sizes(scenes):
+    full = {sc.name: sc.data(quick=False) for sc in scenes}
     assert full["large column, undamped"]["column"]["n_beads"] == 100_000
     assert full["very low frequency"]["drive"]["Omega"] == 0.01
     assert full["low frequency"]["drive"]["Omega"] == 0.1
@@ -83,8 +164,8 @@ def test_full_mode_sizes():
     assert full["overdamped contacts"]["column"]["b"] == 30.0
 
 
-def test_resonance_scenes_drive_at_the_first_eigenfrequency():
-    for sc in stability.SUITE:
+def test_resonance_scenes_drive_at_the_first_eigenfrequency(scenes):
+    for sc in scenes:
         if sc.name.startswith("resonance"):
             for quick in (True, False):
                 data = sc.data(quick)
@@ -115,17 +196,16 @@ def test_estimate_is_first_order_richardson():
 # --- the table -------------------------------------------------------------------------------
 
 
-def test_every_scene_has_a_row_per_engine(suite):
-    out, frame = suite
-    on_disk = pd.read_csv(out / "stability.csv")
-    assert len(on_disk) == len(frame)
-    for sc in stability.SUITE:
+def test_every_scene_has_a_row_per_engine(suite, scenes):
+    _, frame = suite
+    for sc in scenes:
         for engine in sc.engines:
             rows = frame[(frame.scene == sc.name) & (frame.engine == engine)]
             assert len(rows) == 1, (sc.name, engine)
-    assert len(frame) == sum(len(sc.engines) for sc in stability.SUITE)
+    assert len(frame) == sum(len(sc.engines) for sc in scenes)
     assert set(frame.status) <= STATUSES
-    assert frame.verdict.str.len().min() > 0 and frame.message.notna().all()
+    assert frame.verdict.str.len().min() > 0
+    assert frame.message.notna().all()
     for column in ("dt", "steps", "reciprocal_response", "estimated_error", "err_step",
                    "err_window", "reference_value", "reference_error", "separated",
                    "wall_time_s", "verdict"):  # fmt: skip
@@ -177,7 +257,8 @@ def test_refusals_name_the_reason(table):
     assert "steps" in row(table, "large column, damped")["message"]
     assert "bead radius" in row(table, "strong drive on the paper column")["message"]
     naive = row(table, "overdamped, undamped step rule")["message"]
-    assert "run.dt" in naive and "above the stable bound" in naive
+    assert "run.dt" in naive
+    assert "above the stable bound" in naive
     for scene in ("large column, damped", "strong drive on the paper column"):
         assert row(table, scene, "lammps")["status"] == "refused"  # the same validation
     assert row(table, "large column, undamped")["message"].startswith("skipped: full run only")
@@ -186,7 +267,7 @@ def test_refusals_name_the_reason(table):
 # --- the specific expectations -----------------------------------------------------------
 
 
-def test_stiff_contacts_scale_with_the_hertz_stiffness(table):
+def test_stiff_contacts_scale_with_the_hertz_stiffness(table, scenes):
     paper, stiff = row(table, "paper"), row(table, "stiff contacts")
     ratio = stiff["kappa"] / paper["kappa"]
     assert ratio == pytest.approx(1e6)
@@ -196,7 +277,7 @@ def test_stiff_contacts_scale_with_the_hertz_stiffness(table):
     assert paper["dt_auto"] / stiff["dt_auto"] == pytest.approx(ratio ** (1 / 3), rel=1e-9)
     scenes = {
         name: scene_from_dict(sc.data(quick=True))
-        for sc in stability.SUITE
+        for sc in scenes
         for name in ("paper", "stiff contacts")
         if sc.name == name
     }
@@ -219,12 +300,14 @@ def test_small_columns_pass_at_the_automatic_step(table):
     step was 1.1e-2 (N = 1) and 1.4e-3 (N = 2): the suite had to halve it 3 times and once."""
     for scene in ("single bead", "two beads"):
         r = row(table, scene)
-        assert r["status"] == "ok" and r["refinements"] == 0, scene
+        assert r["status"] == "ok", scene
+        assert r["refinements"] == 0, scene
         assert r["estimated_error"] < 1e-3
         assert r["reference_error"] <= r["estimated_error"]
         lmp = lammps_row(table, scene)
         assert lmp["dt"] == pytest.approx(r["dt_auto"], rel=1e-12)
-        assert lmp["status"] == "ok" and lmp["native_difference"] < stability.ROUNDOFF
+        assert lmp["status"] == "ok"
+        assert lmp["native_difference"] < stability.ROUNDOFF
 
 
 def test_clipping_changes_the_result_and_both_pass(table):
@@ -239,12 +322,14 @@ def test_clipping_changes_the_result_and_both_pass(table):
     assert unclipped["reciprocal_response"] == pytest.approx(unclipped["reference_value"], rel=1e-4)
     for scene in ("attractive forces, clipped", "attractive forces, unclipped"):
         lmp = lammps_row(table, scene)
-        assert lmp["status"] == "ok" and lmp["native_difference"] < stability.ROUNDOFF
+        assert lmp["status"] == "ok"
+        assert lmp["native_difference"] < stability.ROUNDOFF
 
 
 def test_vanishing_amplitude(table):
     native = row(table, "vanishing amplitude")
-    assert native["status"] == "ok" and native["linear_applies"]
+    assert native["status"] == "ok"
+    assert native["linear_applies"]
     # measured 1.5e-4 (5 + 5 periods: window), 2.5e-5 in the full run (round-off, below)
     assert native["reference_error"] <= 3e-4
     lmp = lammps_row(table, "vanishing amplitude")
@@ -255,12 +340,12 @@ def test_vanishing_amplitude(table):
     assert "lost to round-off" in lmp["message"]
 
 
-def test_native_keeps_a_vanishing_amplitude():
+def test_native_keeps_a_vanishing_amplitude(scenes):
     """Native's response at A0 = 1e-12 and 1e-14 m equals its value at 1e-8 m (the same
     linear response) to 1e-10: the kernels compute the force increment over the rest state
     from the overlap change itself (measured 4.6e-12; with forces from total overlaps it was
     2e-5 at 1e-12 m and 5e-3 at 1e-14 m, the rounding of a 0.19 m overlap)."""
-    sc = next(s for s in stability.SUITE if s.name == "vanishing amplitude")
+    sc = next(s for s in scenes if s.name == "vanishing amplitude")
     data = sc.data(quick=True)
     values = {}
     for amplitude in (1e-8, 1e-12, 1e-14):
@@ -275,11 +360,14 @@ def test_resonance(table):
     # undamped: R^-1 measured and finite (0.0159 after 10 + 10 periods, falling as 1/t), but
     # the halves of the window disagree by a third: the check fails honestly
     assert 0 < undamped["reciprocal_response"] < 0.1
-    assert undamped["err_window"] > 0.1 and undamped["status"] == "failed"
-    assert "window spread" in undamped["message"] and "no steady response" in undamped["message"]
+    assert undamped["err_window"] > 0.1
+    assert undamped["status"] == "failed"
+    assert "window spread" in undamped["message"]
+    assert "no steady response" in undamped["message"]
     assert undamped["reference_value"] < 1e-9  # the linear response is infinite (a pole)
     # damped (b = 0.03): 0.025927 against the linear 0.025925 (estimated error 6.3e-5)
-    assert damped["status"] == "ok" and math.isfinite(damped["reciprocal_response"])
+    assert damped["status"] == "ok"
+    assert math.isfinite(damped["reciprocal_response"])
     assert damped["reciprocal_response"] == pytest.approx(damped["reference_value"], rel=1e-3)
     for scene in ("resonance, undamped", "resonance, damped"):
         assert lammps_row(table, scene)["native_difference"] < stability.ROUNDOFF
@@ -288,7 +376,8 @@ def test_resonance(table):
 def test_strong_drive(table):
     for scene in ("strong drive, Gamma = 3", "strong drive, Gamma = 10"):
         r = row(table, scene)
-        assert r["status"] == "ok" and r["separated"], scene
+        assert r["status"] == "ok", scene
+        assert r["separated"], scene
         assert math.isfinite(r["separation_time"])
         # the automatic step is cut for the impacts: 0.17 (Gamma = 3) and 0.11 (Gamma = 10)
         # of the step without drive
@@ -298,9 +387,8 @@ def test_strong_drive(table):
         assert r["err_separation"] <= stability.TOLERANCE
         assert r["err_step"] <= stability.TOLERANCE
         lmp = lammps_row(table, scene)
-        assert lmp["status"] == "ok" and lmp["separation_time"] == pytest.approx(
-            r["separation_time"], abs=r["dt"]
-        )
+        assert lmp["status"] == "ok"
+        assert lmp["separation_time"] == pytest.approx(r["separation_time"], abs=r["dt"])
     g3, g10 = row(table, "strong drive, Gamma = 3"), row(table, "strong drive, Gamma = 10")
     assert g10["dt_auto"] < g3["dt_auto"]
 
@@ -311,8 +399,10 @@ def test_overlap_beyond_the_radius(table):
     assert "overlap exceeded the bead radius" in native["message"]
     lmp = lammps_row(table, "overlap beyond the radius")
     # LAMMPS has no such check: it returns a number (R^-1 = 1.81) from the same state
-    assert lmp["engine_status"] == "ok" and math.isfinite(lmp["reciprocal_response"])
-    assert lmp["status"] == "failed" and lmp["verdict"].startswith("less accurate than native")
+    assert lmp["engine_status"] == "ok"
+    assert math.isfinite(lmp["reciprocal_response"])
+    assert lmp["status"] == "failed"
+    assert lmp["verdict"].startswith("less accurate than native")
 
 
 def test_overdamped_step_is_set_by_the_damping(table):
@@ -326,7 +416,8 @@ def test_overdamped_step_is_set_by_the_damping(table):
 
 def test_low_frequency(table):
     r = row(table, "low frequency")
-    assert r["status"] == "ok" and r["steps"] > 1e6
+    assert r["status"] == "ok"
+    assert r["steps"] > 1e6
     assert r["reciprocal_response"] == pytest.approx(r["reference_value"], rel=1e-6)
     skipped = row(table, "low frequency", "lammps")
     assert skipped["status"] == "skipped"
@@ -338,13 +429,14 @@ def test_low_frequency(table):
 
 
 def _one_scene(name):
-    return [next(sc for sc in stability.SUITE if sc.name == name)]
+    suite = stability.load_suite()
+    return replace(suite, scenes=[sc for sc in suite.scenes if sc.name == name])
 
 
 def test_without_lammps_the_lammps_rows_are_skipped(tmp_path, monkeypatch):
-    monkeypatch.setattr(stability, "SUITE", _one_scene("two beads"))
-    monkeypatch.setattr(stability, "_lammps_available", lambda: "no LAMMPS here")
-    frame = stability.run_suite(tmp_path, quick=True, progress=False).set_index("engine")
+    monkeypatch.setattr(stability, "unavailable", lambda engine, label: "no LAMMPS here")
+    one = _one_scene("two beads")
+    frame = stability.run_suite(tmp_path, True, False, one).set_index("engine")
     assert frame.loc["native", "status"] == "ok"
     assert frame.loc["lammps", "status"] == "skipped"
     assert frame.loc["lammps", "message"] == "skipped: no LAMMPS here"
@@ -354,10 +446,10 @@ def test_an_internal_error_is_a_failed_row(tmp_path, monkeypatch):
     def broken(*args):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(stability, "SUITE", _one_scene("single bead"))
-    monkeypatch.setattr(stability, "_lammps_available", lambda: "no LAMMPS here")
-    monkeypatch.setattr(stability, "native_row", broken)
-    frame = stability.run_suite(tmp_path, quick=True, progress=False).set_index("engine")
+    monkeypatch.setattr(stability, "unavailable", lambda engine, label: "no LAMMPS here")
+    monkeypatch.setattr(stability, "checked_row", broken)
+    one = _one_scene("single bead")
+    frame = stability.run_suite(tmp_path, True, False, one).set_index("engine")
     assert frame.loc["native", "status"] == "failed"
     assert "internal error of the suite: RuntimeError: boom" in frame.loc["native", "message"]
     assert len(pd.read_csv(tmp_path / "stability.csv")) == 2

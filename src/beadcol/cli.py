@@ -233,7 +233,7 @@ def cmd_info(args) -> int:
         try:
             cls = engines.get(name)
             why = cls.unavailable()
-        except SceneError as err:
+        except Exception as err:  # noqa: BLE001 - one engine's trouble, the others listed
             say(f"{name:>8}: unavailable: {err}")
             missing += 1
             continue

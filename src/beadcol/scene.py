@@ -14,6 +14,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
 
+import numpy as np
+
 from beadcol.model import params
 from beadcol.model.params import Column, Drive
 from beadcol.model.response import WINDOWS
@@ -317,9 +319,20 @@ def scene_from_dict(data: dict, source: str = "<scene>",
     if dt is not None and dt >= drive.period:
         run.fail("dt", f"{dt:.6g} s is not shorter than the drive period {drive.period:.6g} s")
     try:
-        step = time_step(column, drive, measure)[0]
+        with np.errstate(all="ignore"):
+            step = time_step(column, drive, measure)[0]
     except UnstableStep as err:
         run.fail("dt", str(err))
+    except (ArithmeticError, ValueError):  # a derived number overflowed or vanished
+        step = math.nan
+    if not (math.isfinite(step) and step > 0):
+        with np.errstate(all="ignore"):  # the damping ratio of the stiffest mode, about
+            zeta = column.alpha * column.kappa / (column.mu * column.length) * column.n_beads
+        damped = not zeta < 1e3
+        keys = ("b", "beta", "alpha") if damped else ("kappa", "mu", "density", "gravity")
+        key = next((k for k in keys if col.has(k)), "density")
+        col.fail(key, "out of range: the time step derived from the column overflows or "
+                 "vanishes (stiffness, damping, density and gravity together)")  # fmt: skip
     steps = (transient + periods) * drive.period / step
     if not steps < MAX_STEPS:
         run.fail("periods", f"the run would take about {steps:.3g} steps (at most {MAX_STEPS:.0e})")

@@ -36,7 +36,7 @@ def locate(kind: str, text: str, folder: Path | None = None) -> tuple[Path, str]
     its name (so that results hold no path of the installation).
     """
     path = Path(text) if folder is None else Path(folder) / text
-    if path.is_file():
+    if path.exists():  # a file (read_toml refuses what is not a regular file)
         return path, text if folder is None else str(path)
     found = shipped_path(kind, text)
     if found is None:

@@ -34,15 +34,16 @@ def run_case(spec: CaseSpec, workdir: str) -> dict:
     """Run one case in a worker process; always return a row."""
     from beadcol.campaigns.onset import onset_row
 
-    scene = engines.scene_from_dict(spec.scene, spec.source)
     start = time.perf_counter()
+    name = engines.get(spec.engine).name  # registers an engine given as "module:class"
+    scene = engines.scene_from_dict(spec.scene, spec.source)
     try:
         if spec.onset_tolerance is not None:
             row = onset_row(scene, spec.engine, spec.onset_tolerance, Path(workdir))
         else:
             row, _ = engines.run_engine(spec.engine, scene, Path(workdir))
     except Exception as err:  # noqa: BLE001 - a row, never a missing one
-        row = engines.base_row(scene, engines.get(spec.engine).name)
+        row = engines.base_row(scene, name)
         row.update(status="failed", message=f"{type(err).__name__}: {err}",
                    wall_time_s=time.perf_counter() - start)  # fmt: skip
     row["case"], row["case_key"] = spec.label, spec.key
@@ -64,19 +65,24 @@ def make_executor(workers: int | None, scheduler: str | None) -> tuple[Executor,
     The client is None for local processes.
     """
     if scheduler:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise SceneError("--scheduler: dask.distributed is not installed") from None
-        try:
-            client = Client(scheduler, timeout=30)
-        except (OSError, ValueError, TypeError) as err:
-            raise SceneError(f"--scheduler: cannot reach {scheduler}: {err}") from None
+        client = connect(scheduler)
         return client.get_executor(), client
     context = multiprocessing.get_context("spawn")  # no inherited MPI or numba state
     executor = ProcessPoolExecutor(max_workers=workers, mp_context=context,
                                    initializer=_worker_init, initargs=(os.getpid(),))  # fmt: skip
     return executor, None
+
+
+def connect(scheduler: str):
+    """Return a Dask client of the scheduler at that address (SceneError if unreachable)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SceneError("--scheduler: dask.distributed is not installed") from None
+    try:
+        return Client(scheduler, timeout=30)
+    except (OSError, ValueError, TypeError) as err:
+        raise SceneError(f"--scheduler: cannot reach {scheduler}: {err}") from None
 
 
 def check_workers(workers: int | None) -> None:
@@ -90,6 +96,8 @@ def sweep(campaign: Campaign, out: str | Path, workers: int | None = None,
           progress: bool = True, new_versions: bool = False) -> list[dict]:  # fmt: skip
     """Run the cases of a campaign that ``out`` does not hold yet; return all its rows."""
     check_workers(workers)
+    if scheduler:
+        connect(scheduler).close()  # an address that does not answer: refused before any work
     out = Path(out)
     probe_folder(out, "--out")
     with FolderLock(out, f"beadcol sweep {campaign.name}"):
@@ -108,11 +116,13 @@ def sweep(campaign: Campaign, out: str | Path, workers: int | None = None,
 
 def _run(todo, total, store, done, workdir, workers, scheduler, progress) -> None:
     """Run the cases on fresh executors, a new one when a worker process dies (killed)."""
-    bar = _bar(len(todo), total - len(todo), progress)
     failed, deaths = 0, 0
+    executor, client = make_executor(workers, scheduler)
+    bar = _bar(len(todo), total - len(todo), progress)
     try:
         while todo:
-            executor, client = make_executor(workers, scheduler)
+            if executor is None:
+                executor, client = make_executor(workers, scheduler)
             try:
                 futures = {executor.submit(run_case, spec, workdir): spec for spec in todo}
                 for future in as_completed(futures):
@@ -130,6 +140,7 @@ def _run(todo, total, store, done, workdir, workers, scheduler, progress) -> Non
                         "are kept: rerun to resume"
                     ) from None
                 todo = [spec for spec in todo if spec.key not in done]
+                executor = None
                 continue
             except BaseException:
                 _stop(executor, client)

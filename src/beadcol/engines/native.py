@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import time
+from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+
 from beadcol.engines.base import Engine, Outcome
-from beadcol.model.solver import simulate
+from beadcol.model import kernels
+from beadcol.model.response import new_accumulator
+from beadcol.model.solver import CHUNK_BEAD_STEPS, ColumnState, schedule, simulate
 from beadcol.scene import Scene
 
 MEASURED = (
@@ -35,3 +41,34 @@ class NativeEngine(Engine):
         row.update({key: getattr(res, key) for key in MEASURED})
         row["engine_version"] = self.version()
         return Outcome(row, res.trajectory)
+
+
+# the schedule of a scene, computed once: short runs are repeated many times
+_schedule = lru_cache(maxsize=64)(schedule)
+
+
+def time_run(scene: Scene, workdir: Path | None = None) -> dict:
+    """Time the kernels' sweeps of one run from rest, for the speed study (no workdir used).
+
+    The step schedule, which ``simulate`` computes first, is left out (at large N it costs
+    more than a short run); call it once untimed first, so that numba loads the kernels.
+
+    Returns ``seconds`` (wall) and ``cpu_seconds`` (this thread) of the sweeps, ``steps``,
+    ``dt`` (s) and ``z_top``, the top bead's final height (m).
+    """
+    col, drv = scene.column, scene.drive
+    dt, _, _, _, steps = _schedule(col, drv, scene.run)
+    state = ColumnState(col, drv, dt)
+    acc, win, sep = new_accumulator(), np.zeros(4), np.array([-1.0])
+    chunk = max(1, CHUNK_BEAD_STEPS // (col.n_beads + 1))
+    start, cpu = time.perf_counter(), time.thread_time()
+    while state.step < steps:
+        todo = min(chunk, steps - state.step)
+        status, n = state.advance(
+            todo, window=(0, steps, True), acc=acc, win=win, sep0=-1, separation=sep
+        )
+        if status != kernels.OK:
+            raise RuntimeError(f"native N = {col.n_beads}: kernel status {status} at step {n}")
+    seconds, cpu = time.perf_counter() - start, time.thread_time() - cpu
+    z_top = float(state.u[-1] + col.rest_heights(drv.kind)[-1])
+    return {"seconds": seconds, "cpu_seconds": cpu, "steps": steps, "dt": dt, "z_top": z_top}

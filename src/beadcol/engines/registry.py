@@ -6,7 +6,7 @@ import importlib
 from functools import cache
 from importlib import metadata
 
-from beadcol.engines.base import Engine
+from beadcol.engines.base import MODELS, Engine
 from beadcol.scene import OptionSection, SceneError
 
 ENTRY_POINT_GROUP = "beadcol.engines"
@@ -26,9 +26,21 @@ def _load(target: str, where: str) -> type[Engine]:
         cls = getattr(importlib.import_module(module), attr)
     except (ImportError, AttributeError) as err:
         raise SceneError(f"{where}: cannot load engine {target!r}: {err}") from None
-    if not (isinstance(cls, type) and issubclass(cls, Engine)) or not cls.name:
-        raise SceneError(f"{where}: {target!r} is not a named beadcol Engine subclass")
+    why = _not_an_engine(cls)
+    if why:
+        raise SceneError(f"{where}: {target!r}: {why}")
     return cls
+
+
+def _not_an_engine(cls) -> str:
+    """Why cls cannot be an engine ('' when it can)."""
+    if not (isinstance(cls, type) and issubclass(cls, Engine)):
+        return "not a subclass of beadcol.engines.Engine"
+    if not cls.name:
+        return "has no name"
+    if cls.model not in MODELS:
+        return f"model {cls.model!r} is not one of {', '.join(MODELS)}"
+    return ""
 
 
 @cache
@@ -46,8 +58,9 @@ def names() -> list[str]:
 
 def register(cls: type[Engine]) -> type[Engine]:
     """Make an Engine subclass known by its name (usable as a class decorator)."""
-    if not (isinstance(cls, type) and issubclass(cls, Engine)) or not cls.name:
-        raise TypeError(f"{cls!r} is not a named beadcol Engine subclass")
+    why = _not_an_engine(cls)
+    if why:
+        raise TypeError(f"{cls!r}: {why}")
     _registered[cls.name] = cls
     return cls
 
@@ -61,7 +74,7 @@ def _by_name(name: str) -> type[Engine]:
     if name in _plugins():
         return _load(_plugins()[name], f"entry point {ENTRY_POINT_GROUP}")
     if ":" in name:  # "module:class" of an engine a worker process has not registered
-        return _load(name, "engine")
+        return register(_load(name, "engine"))
     raise SceneError(f"--engine: unknown engine {name!r} (known: {', '.join(names())})")
 
 

@@ -33,7 +33,9 @@ def declared(row: Mapping) -> dict:
     if not (isinstance(model, str) and model):
         model, scheme = (cls.model, cls.scheme) if cls else ("", "")
     scheme = scheme if isinstance(scheme, str) else ""
-    return {"model": model, "scheme": scheme, "external": cls.external if cls else True}
+    time_domain = cls.time_domain if cls else model == "discrete"
+    return {"model": model, "scheme": scheme, "external": cls.external if cls else True,
+            "time_domain": time_domain}  # fmt: skip
 
 
 def pair_relation(a: Mapping, b: Mapping) -> str:

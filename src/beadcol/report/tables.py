@@ -64,6 +64,8 @@ def read_results(path: str | Path) -> pd.DataFrame:
         raise SceneError(f"{path}: not a results table: {err}") from None
     if "engine" not in frame.columns or "status" not in frame.columns:
         raise SceneError(f"{path}: not a results table (no engine and status columns)")
+    if frame.empty:
+        raise SceneError(f"{path}: no rows (a campaign folder whose sweep has not run?)")
     return read_frame(frame)
 
 
@@ -110,9 +112,9 @@ def engines_of(frame: pd.DataFrame) -> list[str]:
 
 
 def time_domain(frame: pd.DataFrame) -> list[str]:
-    """List the engines of a frame that integrate the discrete column in time."""
-    return [e for e in engines_of(frame) if (frame.engine == e).any()
-            and frame.loc[frame.engine == e, "model"].iloc[0] == "discrete"]  # fmt: skip
+    """List the engines of a frame that integrate in time (their points are drawn)."""
+    first = {e: frame[frame.engine == e].iloc[0].to_dict() for e in engines_of(frame)}
+    return [e for e, row in first.items() if declared(row)["time_domain"]]
 
 
 # --- tables -------------------------------------------------------------------------------

@@ -1,16 +1,11 @@
-"""Work-precision study: error against run time, with the three kinds of error kept apart.
+"""Work-precision study: error of R^-1 against run time, the three kinds of error kept apart.
 
-For each reference scene, with the converged reference run at the finest step and the
-longest window:
-
-- time-step error: the same window, steps dt_auto x 8 ... 1/2, against dt_auto / 4;
-- window error: the automatic step, 5 ... 80 measured periods, Hann and rectangular,
-  against a much longer Hann window;
-- model error: native against the discrete linear response (finite amplitude), discrete
-  linear against Bessel as N grows (finite N);
-- the cheapest native setting (step, window length, window kind) reaching 1e-4 relative
-  error in R^-1, and the LAMMPS run time for the same setting (same integrator, so the
-  same error).
+``run_precision(out_dir, quick)`` reads its scenes and engines from the package data
+``data/studies/precision.toml`` and writes into ``out_dir`` the CSV tables
+``precision_time_step``, ``precision_window``, ``precision_settings``, ``precision_cheapest``,
+``precision_orders``, ``precision_finite_n`` and the figure ``precision.png``. Errors are
+relative on R^-1 (dimensionless), times in seconds, steps in seconds or as factors of the
+automatic step. README, "Error against run time", describes the study.
 """
 
 from __future__ import annotations
@@ -24,49 +19,50 @@ import pandas as pd
 
 from beadcol.engines import run_engine, scene_from_dict
 from beadcol.model import linear, theory
-from beadcol.model.params import Column, alpha_from_beta, mu_from_kappa, radius_from_length
 from beadcol.model.solver import time_step
-from beadcol.scene import read_toml
-from beadcol.shipped import shipped_path
+from beadcol.scene import SceneError
+from beadcol.studies import files
 from beadcol.tables import write_table
 
 TARGET = 1e-4  # relative error in R^-1 the cheapest setting must reach
 STEP_FACTORS = (8.0, 4.0, 2.0, 1.0, 0.5)  # dt / dt_auto
 REFERENCE_STEP = 0.25
+EXTERNAL_STEPS = 3  # the external engines run the finest factors only
 PERIODS = (5, 10, 20, 40, 80)
 REFERENCE_PERIODS = 320
 WINDOWS = ("hann", "rectangular")
+SOURCE = "studies/precision.toml"
 
 
-def _paper(**settings) -> dict:
-    data = read_toml(shipped_path("scene", "paper"), "paper")
-    for key, value in settings.items():
-        section, _, name = key.partition("__")
-        data.setdefault(section, {})[name] = value
-    return data
+def study_engines() -> tuple[str, list[str]]:
+    """Return the study's engine of beadcol's own and its external engines (the data file's)."""
+    classes = files.engine_classes(files.read("precision").get("engines"), SOURCE)
+    own = files.reference_engine(classes, SOURCE)
+    return own, [e for e in classes if e != own]
 
 
 def reference_scenes(quick: bool) -> dict[str, dict]:
-    """Scene dicts of the study; quick: 10 beads and short transients."""
-    glass = read_toml(shipped_path("scene", "glass"), "glass")
-    scenes = {
-        "paper, b = 0.03, bead": _paper(run__transient_periods=40),
-        "paper, undamped, ramped, bead": _paper(
-            column__b=0.0, drive__ramp_periods=20, run__transient_periods=30
-        ),
-        "paper, b = 0.01, wall": _paper(
-            drive__kind="wall", column__b=0.01, run__transient_periods=60
-        ),
-        "glass beads, 100 Hz, clipped": glass,
-    }
-    if quick:  # the two paper scenes, 10 beads, short transients
-        scenes = dict(list(scenes.items())[:2])
-        for data in scenes.values():
-            data["column"]["n_beads"] = 10
-            if "length" in data["column"]:
-                data["column"]["length"] = 5.0
-            data["run"]["transient_periods"] = min(data["run"]["transient_periods"], 10)
-            data["drive"]["ramp_periods"] = min(data["drive"].get("ramp_periods", 0), 5)
+    """Return the scene dicts of the study by name; quick: fewer scenes, beads, periods."""
+    data = files.read("precision")
+    scenes = {}
+    for i, entry in enumerate(data.get("scene", [])):
+        where = f"{SOURCE}: scene {i + 1}"
+        base = files.base_scene(entry.get("base"), where)
+        settings = files.settings(entry.get("set", {}), f"{where}: set")
+        scenes[entry["name"]] = files.with_settings(base, settings, f"{where}: set")
+    if not scenes:
+        raise SceneError(f"{SOURCE}: no [[scene]]")
+    if quick:
+        q = data["quick"]
+        scenes = dict(list(scenes.items())[: q["scenes"]])
+        for scene in scenes.values():
+            column, n = scene["column"], q["n_beads"]
+            if "length" in column:  # the same bead size
+                column["length"] = column["length"] * n / column["n_beads"]
+            column["n_beads"] = n
+            run, drive = scene["run"], scene["drive"]
+            run["transient_periods"] = min(run["transient_periods"], q["max_transient_periods"])
+            drive["ramp_periods"] = min(drive.get("ramp_periods", 0), q["max_ramp_periods"])
     return scenes
 
 
@@ -98,8 +94,10 @@ def _run(engine: str, data: dict, name: str, workdir: Path, **labels) -> dict:
 
 
 def _steps(data: dict):
-    """dt(factor): factor times the automatic step, rounded so that an even number of steps
-    fills the period (LAMMPS' wall wiggle needs whole half periods)."""
+    """Return dt(factor): factor times the automatic step, an even number of steps per period.
+
+    (LAMMPS' wall wiggle needs whole half periods.)
+    """
     scene = scene_from_dict(copy.deepcopy(data))
     period = scene.drive.period
     per_period = time_step(scene.column, scene.drive, scene.run)[2]
@@ -112,14 +110,20 @@ def _error(rows: list[dict], reference: float) -> list[dict]:
     return rows
 
 
-def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: bool):
-    """The three tables of one scene: step, window, cheapest setting (+ LAMMPS)."""
+def scene_study(
+    name: str, data: dict, workdir: Path, periods, factors, engines: tuple[str, list[str]]
+):
+    """Return the tables of one scene: step, window, setting grid, cheapest setting.
+
+    ``engines``: (beadcol's own engine, the external engines to run beside it).
+    """
+    own, externals = engines
     step = _steps(data)
     window_periods = 20 if max(periods) >= 20 else max(periods)
     ref_step = _run(
-        "native", _variant(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
+        own, _variant(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
     )["reciprocal_response"]
-    engines = (("native", factors), ("lammps", factors[-3:] if lammps else ()))
+    series = [(own, factors)] + [(e, factors[-EXTERNAL_STEPS:]) for e in externals]
     steps = [
         _run(
             engine,
@@ -130,20 +134,20 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
             method=engine,
             factor=f,
         )
-        for engine, engine_factors in engines
+        for engine, engine_factors in series
         for f in engine_factors
     ]
-    if lammps:
-        ref_lmp = _run(
-            "lammps", _variant(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
+    for engine in externals:  # each engine against its own converged step
+        ref_ext = _run(
+            engine, _variant(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
         )
         for row in steps:
-            if row["method"] == "lammps":
-                row["reference"] = ref_lmp["reciprocal_response"]
+            if row["method"] == engine:
+                row["reference"] = ref_ext["reciprocal_response"]
     for row in steps:
         row["relative_error"] = abs(row["reciprocal_response"] / row.get("reference", ref_step) - 1)
     ref_window = _run(
-        "native",
+        own,
         _variant(data, None, REFERENCE_PERIODS * max(periods) // 80, "hann"),
         name,
         workdir,
@@ -151,12 +155,12 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
     windows = _error(
         [
             _run(
-                "native",
+                own,
                 _variant(data, None, p, w),
                 name,
                 workdir,
                 kind="window",
-                method=f"native, {w}",
+                method=f"{own}, {w}",
                 periods=p,
             )
             for w in WINDOWS
@@ -166,7 +170,7 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
     )
     # the converged reference of the scene: fine step, long window
     ref = _run(
-        "native",
+        own,
         _variant(data, step(REFERENCE_STEP), REFERENCE_PERIODS * max(periods) // 80, "hann"),
         name,
         workdir,
@@ -174,12 +178,12 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
     grid = _error(
         [
             _run(
-                "native",
+                own,
                 _variant(data, step(f), p, w),
                 name,
                 workdir,
                 kind="setting",
-                method=f"native, {w}",
+                method=f"{own}, {w}",
                 factor=f,
                 periods=p,
             )
@@ -195,7 +199,7 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
     if best is not None:
         cheapest.update(
             {
-                f"native_{k}": best[k]
+                f"{own}_{k}": best[k]
                 for k in (
                     "factor",
                     "periods",
@@ -207,25 +211,27 @@ def scene_study(name: str, data: dict, workdir: Path, periods, factors, lammps: 
                 )
             }
         )
-        if lammps:
-            window = best["method"].split(", ")[1]
-            lmp = _run(
-                "lammps",
+        window = best["method"].split(", ")[1]
+        for engine in externals:
+            ext = _run(
+                engine,
                 _variant(data, step(best["factor"]), best["periods"], window),
                 name,
                 workdir,
             )
             cheapest.update(
-                lammps_status=lmp["status"],
-                lammps_wall_time_s=lmp["wall_time_s"],
-                lammps_relative_error=abs(lmp["reciprocal_response"] / ref - 1),
-                lammps_over_native_time=lmp["wall_time_s"] / best["wall_time_s"],
+                {
+                    f"{engine}_status": ext["status"],
+                    f"{engine}_wall_time_s": ext["wall_time_s"],
+                    f"{engine}_relative_error": abs(ext["reciprocal_response"] / ref - 1),
+                    f"{engine}_over_{own}_time": ext["wall_time_s"] / best["wall_time_s"],
+                }
             )
     return steps, windows, grid, cheapest
 
 
 def observed_orders(steps: pd.DataFrame) -> pd.DataFrame:
-    """Convergence table: error ratio of successive steps (factor 2 apart) and the order."""
+    """Return the convergence table: error ratio of successive steps (factor 2) and the order."""
     out = []
     for (scene, method), group in steps.groupby(["scene", "method"]):
         group = group[group.status == "ok"].sort_values("factor")
@@ -247,24 +253,24 @@ def observed_orders(steps: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def finite_n(kappa=2000.0, length=50.0, b=0.03, Omega=1.0, sizes=(25, 50, 100, 200, 400, 800)):
-    """Model error of the discrete linear response against Bessel as N grows, with the order."""
-    density, g = 2500.0, 9.81
-    T = (length**5 / (g * kappa**2)) ** (1 / 6)
-    exact = abs(complex(theory.reciprocal_response(Omega, b)))
+def finite_n(sizes=None, conventions=None) -> pd.DataFrame:
+    """Return the discrete linear R^-1 against Bessel as N grows, with the observed order.
+
+    The column (length, kappa, b) and the drive frequency are those of the base scene of
+    ``[finite_n]`` in the data file; ``sizes`` and ``conventions`` default to the file's.
+    """
+    spec = files.read("precision")["finite_n"]
+    base = files.base_scene(spec["base"], f"{SOURCE}: finite_n")
+    sizes = spec["sizes"] if sizes is None else sizes
+    conventions = spec["conventions"] if conventions is None else conventions
     out = []
-    for convention in ("paper", "surface"):
+    for convention in conventions:
         for n in sizes:
-            col = Column(
-                n,
-                radius_from_length(n, length, convention),
-                density,
-                mu_from_kappa(kappa, density),
-                alpha_from_beta(b * kappa * T, density),
-                g,
-                length_convention=convention,
-            )
-            value = 1 / abs(linear.top_response(col, "bead", np.array([Omega / T]))[0])
+            settings = {"column.n_beads": n, "column.length_convention": convention}
+            scene = scene_from_dict(files.with_settings(base, settings, f"{SOURCE}: finite_n"))
+            col, drive = scene.column, scene.drive
+            exact = abs(complex(theory.reciprocal_response(scene.Omega, col.b)))
+            value = 1 / abs(linear.top_response(col, drive.kind, np.array([drive.omega]))[0])
             out.append(
                 {
                     "convention": convention,
@@ -311,15 +317,20 @@ def figure(steps: pd.DataFrame, windows: pd.DataFrame, path: Path) -> Path:
     return path
 
 
-def run_precision(out_dir: str | Path, quick: bool = False, lammps: bool = True) -> dict:
-    """Run the study; write precision_*.csv and precision.png into out_dir."""
+def run_precision(out_dir: str | Path, quick: bool = False, external: bool = True) -> dict:
+    """Run the study; write precision_*.csv and precision.png into out_dir.
+
+    ``external``: also run the external engines (False: beadcol's own engine only).
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    own, externals = study_engines()
+    engines = (own, externals if external else [])
     periods = PERIODS[:2] if quick else PERIODS
     factors = STEP_FACTORS[1:] if quick else STEP_FACTORS
     steps, windows, grid, cheapest = [], [], [], []
     for name, data in reference_scenes(quick).items():
-        s, w, g, c = scene_study(name, data, out / "runs", periods, factors, lammps)
+        s, w, g, c = scene_study(name, data, out / "runs", periods, factors, engines)
         steps += s
         windows += w
         grid += g

@@ -1,90 +1,20 @@
-"""Speed: the native solver and LAMMPS side by side on identical scenes (issue 5, part 3).
+"""Speed: the study's engines on identical scenes (same N, steps and dt), one core.
 
-``run_speed(out_dir, quick)`` runs both engines in one process on the same scenes (same N,
-same number of steps, same dt) and writes
+``run_speed(out_dir, quick)`` reads the study from the package data
+``data/studies/speed.toml`` (engines, scenes, how each engine is timed) and writes into
+``out_dir``:
 
-- ``speed.csv``: per N and damping, the seconds and ns per bead-step of the native kernel
-  and of LAMMPS, the ratio LAMMPS / native, and LAMMPS' own timing breakdown (fractions of
-  Pair, Neigh, Comm, Output, Modify, Other from the log's "MPI task timing breakdown");
-- ``lammps_breakdown.csv``: every LAMMPS run (variant ``recorded``, ``norecord``,
-  ``classic``): wall and loop seconds, seconds per section, neighbor-list builds, ghosts,
-  LAMMPS' memory estimate;
-- ``memory.csv``: peak RSS increase (MiB) of response-only runs of 1e4, 1e5, 1e6 steps;
-- ``linear_cost.csv``: the discrete linear response over 1000 frequencies;
-- ``speed.png`` (ns per bead-step over N, log-log, and the ratio), ``memory.png``;
-- ``speed_summary.md``: the table and what bounds each engine, from these measurements
-  (also in ``frames["speed"].attrs["summary"]``).
+- ``speed.csv``: per N and damping, seconds and ns per bead-step of every engine and variant,
+  the ratios to the reference engine (wall and CPU time), and the columns the engines'
+  timing functions add;
+- ``ENGINE_breakdown.csv`` for an engine whose timing function returns a breakdown (LAMMPS:
+  its log's timing per section): one row per timed run;
+- ``memory.csv``: peak RSS increase (MiB) against run length;
+- ``linear_cost.csv``: seconds of the discrete linear response over a frequency grid;
+- ``speed.png``, ``memory.png`` and ``speed_summary.md`` (the measured numbers; also in
+  ``frames["speed"].attrs["summary"]``).
 
-The scene: the paper's column (continuum form, b = 0 or 0.03, density 2500 kg/m^3; drive
-bead, Omega = 1, A0 = 0.1 mm) scaled to N beads with L = 0.5 N m (bead radius 0.25 m) and
-kappa = 20 N m^2/s^2 (2000 at N = 100): kappa grows with L so that the static strain
-profile, g L / kappa, stays the paper's. With kappa fixed at 2000 the bottom rest overlap
-exceeds the bead radius from N ~ 1000 on (the scene is refused). dt is the scene's automatic
-step (``run.dt = "auto"``); the damped step is far smaller at large N (the damping ratio of
-the highest mode grows with N) but the cost per step does not depend on dt. The response is
-measured, separation is not (``measure.separation = false``): response-only runs.
-
-How it is timed:
-
-- LAMMPS: the deck is rendered by ``lammps_engine.render`` into a temporary folder and set up
-  by ``open_deck``; only ``lmp.command("run STEPS post yes")`` is timed (time.perf_counter), so
-  the wall time includes LAMMPS' run set-up (init, neighbor build, first forces); the log's
-  "Loop time" (without set-up) is reported too. Variants, each on a fresh instance:
-  ``recorded`` is the deck as the engine runs it (``fix vector`` recording the top bead's z
-  every step) and gives ``lammps_seconds`` and the ratio; ``norecord`` issues
-  ``unfix record`` (and ``unfix record_below`` when the deck has it) before the run;
-  ``classic`` is the same scene with ``pair_style gran/hertz/history`` (recorded).
-  The thread's CPU time (time.thread_time) is recorded beside the wall time of both engines:
-  ``ratio_cpu`` is the ratio less disturbed by other processes on a loaded machine.
-  One run each (best of 2 for N <= 1000 in the full benchmark). At the smallest N also
-  ``nodrive`` (no recording, ``unfix drive``: the driven bead stays still), which measures
-  what the drive's ``fix move variable`` costs per step.
-- native: ``ColumnState.advance`` from the rest state for the same steps at LAMMPS' dt,
-  response accumulated every step (window over all steps), chunked as ``simulate`` does;
-  numba warmed up first, best of at least 3 runs (repeated until 0.3 s are spent). The
-  native final top height is compared with LAMMPS' (``top_z_difference_m``): the two
-  engines ran the same scene.
-- memory: the process's peak RSS (Linux VmHWM, reset through /proc/self/clear_refs before
-  each run, after gc and glibc's malloc_trim so that reused freed pages count again) minus
-  the RSS before the run, around the engines' own entry points
-  (``engines.run_native`` = ``simulate``; ``lammps_engine.run_lammps``), N = 100, damped;
-  the native run is also measured with tracemalloc (Python and numpy allocations).
-- linear: best of 3 of ``beadcol.model.linear.top_response`` over Omega in [0.01, 10].
-
-Measured on this machine (AMD EPYC Zen 5, 2 cores shared with other jobs, load 2.6-2.9;
-LAMMPS 22Jul2025 from PyPI, one MPI rank; full benchmark, 100 s; ``speed_summary.md`` has
-the numbers of each run; a second run on a busier machine gave the same ratios within ~10 %
-from N = 100 on):
-
-- ratio LAMMPS / native (wall; the CPU-time ratio is within 5 % of it from N = 100 on):
-  109-118 at N = 100, 147-150 at 300, 165-166 at 1000, 177-220 from 3000 to 1e5; 46-66 at
-  N = 10 and 63-74 at N = 30, where both engines are dominated by their per-step costs. The
-  goal (>= 50 from N = 100 on) is met everywhere. The final top-bead heights of the two
-  engines agree to 6e-12 m (round-off of the absolute heights): both ran the same scene.
-- native, fit over N: about 40 ns per step + 0.27 (undamped) / 0.30 (damped) ns per
-  bead-step. Per bead, one fused sweep (force, two half kicks, drift) costing about 1.3
-  times the one square root the Hertz law needs (vectorised 8 wide; README, "Speed of the
-  native solver"); per step, the drive's cos and sin and the response accumulation.
-- LAMMPS, fit over N: 1.3-2.3 us per step + 55-57 ns per bead-step (48-50 ns with the
-  classic gran/hertz/history style). Its own breakdown at N >= 1000: Pair 78 % (43 ns per
-  bead-step, one contact per bead), Modify 19 % (10 ns: fix nve/sphere, gravity and the
-  per-atom loops of the other fixes), Other 2.5 %, Neigh 0 (no neighbor-list rebuild in any
-  run: the beads move far less than half the skin; the list is built once in the run's
-  set-up, which is up to 15 % of the timed run command at N = 1e5 with 100 steps), Comm 0
-  (one rank, no ghost atoms). At N = 10, Modify is 1.9 us of the ~2.7 us per step, and
-  removing the drive's ``fix move variable`` (``nodrive``) takes 1.5 us of it away: LAMMPS'
-  fixed per-step cost is the equal-style variables the drive evaluates every step (the
-  damped deck has two, the undamped one; the recording ``fix vector`` adds ~0.25 us), not
-  the pair loop. The pair loop is a per-atom walk of a half neighbor list with 3D distances
-  and velocities through the GranularModel's sub-models; the classic style's own loop is
-  only 15 % cheaper, so the general code path is not the main cost: the per-contact work of
-  a general 3D DEM loop is.
-- memory: the native response-only run does not grow with run length (+0.00 MiB RSS for
-  1e4, 1e5 and 1e6 steps; tracemalloc peak 0.01 MiB for each). The LAMMPS engine grows by
-  about 32 bytes per step (+32.4 MiB at 1e6 steps: the ``fix vector`` recording, 8 bytes
-  per step, and its copies when ``run_lammps`` extracts it and measures the response); the
-  deck without recording stays at +1.1 MiB.
-- discrete linear response, 1000 frequencies: 0.046 s at N = 1e4, 0.46 s at N = 1e5.
+Times in seconds (ns per bead-step in the table). README, "Speed", tells what is timed.
 """
 
 from __future__ import annotations
@@ -92,231 +22,236 @@ from __future__ import annotations
 import argparse
 import ctypes
 import gc
+import importlib
 import math
 import os
-import re
 import sys
 import tempfile
 import threading
 import time
 import tracemalloc
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from beadcol.engines import lammps as lammps_engine
-from beadcol.engines import run_engine, scene_from_dict
-from beadcol.model import kernels
+from beadcol.engines import get, run_engine, scene_from_dict
 from beadcol.model.linear import top_response
-from beadcol.model.response import new_accumulator
-from beadcol.model.solver import CHUNK_BEAD_STEPS, ColumnState, schedule
-from beadcol.scene import Scene
+from beadcol.model.solver import schedule
+from beadcol.scene import Scene, SceneError
+from beadcol.studies import files
 
-SIZES = (10, 30, 100, 300, 1000, 3000, 10000, 30000, 100000)
-QUICK_SIZES = (10, 1000)
-DAMPINGS = {"none": 0.0, "viscoelastic": 0.03}  # damping choice -> b
-BEAD_STEPS, STEPS_RANGE = 1e7, (100, 500_000)  # LAMMPS ~1 s per run at ~60 ns/bead-step
-QUICK_BEAD_STEPS, QUICK_STEPS_RANGE = 1e5, (50, 10_000)
-NATIVE_REPEATS, NATIVE_MIN_SECONDS = 3, 0.3
-LAMMPS_VARIANTS = ("recorded", "norecord", "classic")
-SECTIONS = ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")
-MEMORY_BEADS, MEMORY_DAMPING = 100, "viscoelastic"
-MEMORY_STEPS = (10_000, 100_000, 1_000_000)
-QUICK_LAMMPS_MEMORY_STEPS = (10_000, 100_000)
-LINEAR_SIZES, QUICK_LINEAR_SIZES, N_FREQUENCIES = (100, 1000, 10000, 100000), (10000,), 1000
-RATIO_GOAL = 50.0
+SOURCE = "studies/speed.toml"
+MODES = ("quick", "full")
+MAX_RUNS = 1000  # of one timing repeated until its min_seconds are spent
 
-SPEED_COLUMNS = [
-    "n_beads",
-    "damping",
-    "steps",
-    "dt",
-    "native_seconds",
-    "lammps_seconds",
-    "lammps_norecord_seconds",
-    "lammps_classic_seconds",
-    "native_ns_per_bead_step",
-    "lammps_ns_per_bead_step",
-    "lammps_norecord_ns_per_bead_step",
-    "lammps_classic_ns_per_bead_step",
-    "ratio_lammps_over_native",
-    "ratio_norecord_over_native",
-    "ratio_loop_over_native",
-    "native_cpu_seconds",
-    "lammps_cpu_seconds",
-    "ratio_cpu",
-    "lammps_cpu_use",
-    "lammps_loop_seconds",
-    "lammps_setup_seconds",
-    "pair_fraction",
-    "neigh_fraction",
-    "comm_fraction",
-    "output_fraction",
-    "modify_fraction",
-    "other_fraction",
-    "neighbor_builds",
-    "top_z_difference_m",
-    "lammps_version",
-]
+
+# --- the study's data -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Variant:
+    """A further timed run of an engine: options of its timing function, scene settings."""
+
+    engine: str
+    name: str
+    label: str
+    options: dict
+    settings: dict
+    compare: bool = False  # also a ratio to the reference engine
+    memory: bool = False  # also in the memory table
+    smallest_only: bool = False  # only at the smallest N
+
+
+@dataclass(frozen=True)
+class Study:
+    """The speed study as its data file gives it, checked."""
+
+    data: dict
+    reference: str
+    externals: tuple[str, ...]
+    functions: dict[str, Callable[..., dict]]
+    variants: tuple[Variant, ...]
+
+    @property
+    def engines(self) -> tuple[str, ...]:
+        """Return the reference engine, then the external ones."""
+        return (self.reference, *self.externals)
+
+    def timing(self, engine: str) -> dict:
+        """Return the engine's ``[timing]`` table ({} when it has none)."""
+        return self.data.get("timing", {}).get(engine, {})
+
+    def label(self, engine: str) -> str:
+        """Return the engine's name in the summary and figures."""
+        return self.timing(engine).get("label", engine)
+
+    def run_name(self, engine: str) -> str:
+        """Return the name of the engine's own run in its breakdown table."""
+        return self.timing(engine).get("run", "engine")
+
+    def variants_of(self, engine: str, every_size: bool = False) -> list[Variant]:
+        """Return the engine's variants (every_size: those run at every N only)."""
+        return [
+            v for v in self.variants if v.engine == engine and not (every_size and v.smallest_only)
+        ]
+
+    def sizes(self, quick: bool) -> list[int]:
+        """Return the numbers of beads of a mode."""
+        return list(self.data["sizes"]["quick" if quick else "full"])
+
+    @property
+    def dampings(self) -> dict[str, dict]:
+        """Return damping label -> scene settings."""
+        return self.data["damping"]
+
+
+def _function(target, where: str) -> Callable[..., dict]:
+    module, _, name = str(target).partition(":")
+    try:
+        function = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError, ValueError) as err:
+        raise SceneError(f"{where}: cannot load {target!r}: {err}") from None
+    if not callable(function):
+        raise SceneError(f"{where}: {target!r} is not a function")
+    return function
+
+
+def load_study() -> Study:
+    """Read and check ``data/studies/speed.toml`` (at each call: package data)."""
+    data = files.read("speed")
+    classes = files.engine_classes(data.get("engines"), SOURCE)
+    reference = files.reference_engine(classes, SOURCE)
+    for key in ("scene", "damping", "sizes", "steps", "timing", "memory", "linear_cost"):
+        if not isinstance(data.get(key), dict):
+            raise SceneError(f"{SOURCE}: [{key}]: missing")
+    for mode in MODES:
+        if mode not in data["sizes"] or mode not in data["steps"]:
+            raise SceneError(f"{SOURCE}: sizes, steps: give both modes ({', '.join(MODES)})")
+    for engine in data["timing"]:
+        if engine not in classes:
+            raise SceneError(f"{SOURCE}: timing.{engine}: not one of the study's engines")
+    functions = {
+        engine: _function(table["function"], f"{SOURCE}: timing.{engine}.function")
+        for engine, table in data["timing"].items()
+        if "function" in table
+    }
+    variants = []
+    for i, table in enumerate(data.get("variant", [])):
+        where = f"{SOURCE}: variant {i + 1}"
+        variant = Variant(
+            table.get("engine"), table.get("name"), table.get("label", table.get("name")),
+            dict(table.get("options", {})), files.settings(table.get("set", {}), f"{where}: set"),
+            bool(table.get("compare", False)), bool(table.get("memory", False)),
+            bool(table.get("smallest_only", False)),
+        )  # fmt: skip
+        if variant.engine not in classes or not isinstance(variant.name, str):
+            raise SceneError(f"{where}: give the name of a variant of one of the study's engines")
+        if variant.options and variant.engine not in functions:
+            raise SceneError(f"{where}: options need a timing function of {variant.engine}")
+        variants.append(variant)
+    study = Study(data, reference, tuple(e for e in classes if e != reference), functions,
+                  tuple(variants))  # fmt: skip
+    files.base_scene(data["scene"].get("base"), f"{SOURCE}: scene")
+    for label in study.dampings:
+        speed_scene(study, min(study.sizes(True)), label, 2)  # the settings are scene keys
+    for section in ("memory", "linear_cost"):
+        if data[section].get("damping") not in study.dampings:
+            raise SceneError(f"{SOURCE}: {section}.damping: one of {', '.join(study.dampings)}")
+    return study
 
 
 # --- scenes -------------------------------------------------------------------------------
 
 
-def scene_dict(n_beads: int, damping: str, periods: float = 0.01, pair_style="granular"):
-    """The paper's scene scaled to N beads (L = 0.5 N m, kappa = 20 N m^2/s^2), response only."""
-    return {
-        "column": {
-            "n_beads": n_beads,
-            "length": 0.5 * n_beads,
-            "kappa": 20.0 * n_beads,
-            "b": DAMPINGS[damping],
-            "density": 2500.0,
-        },
-        "drive": {"kind": "bead", "Omega": 1.0, "amplitude": 1e-4},
-        "run": {"transient_periods": 0.0, "periods": periods, "dt": "auto"},
-        "measure": {"response": True, "separation": False, "trajectory": False},
-        "lammps": {"pair_style": pair_style},
-    }
+def scene_dict(study: Study, n_beads: int, damping: str, settings: dict | None = None) -> dict:
+    """Return the base scene scaled to N beads, with the damping's and more settings."""
+    spec = study.data["scene"]
+    base = files.base_scene(spec["base"], f"{SOURCE}: scene")
+    n_base = base["column"]["n_beads"]
+    scaled = {}
+    for key in spec.get("scale_with_beads", []):
+        section, _, name = key.partition(".")
+        scaled[key] = base[section][name] * n_beads / n_base
+    where = f"{SOURCE}: scene"
+    data = files.with_settings(base, files.settings(spec.get("set", {}), where), where)
+    data = files.with_settings(data, {"column.n_beads": n_beads} | scaled, where)
+    data = files.with_settings(data, study.dampings[damping], f"{SOURCE}: damping.{damping}")
+    return files.with_settings(data, settings, where)
 
 
-def speed_scene(n_beads: int, damping: str, steps: int, pair_style="granular") -> Scene:
-    """The scaled paper scene whose run is exactly ``steps`` (even) steps at the automatic dt."""
-    probe = scene_from_dict(scene_dict(n_beads, damping), "speed")
-    _, _, per_period, _, _ = schedule(probe.column, probe.drive, probe.run)
-    scene = scene_from_dict(scene_dict(n_beads, damping, steps / per_period, pair_style), "speed")
+def speed_scene(study: Study, n_beads: int, damping: str, steps: int, settings=None) -> Scene:
+    """Return the scaled scene whose run is exactly ``steps`` steps at the automatic dt."""
+    data = scene_dict(study, n_beads, damping, settings)
+    data["run"]["periods"] = 1
+    probe = scene_from_dict(data, "speed")
+    per_period = schedule(probe.column, probe.drive, probe.run)[2]
+    data["run"]["periods"] = steps / per_period
+    scene = scene_from_dict(data, "speed")
     n_end = schedule(scene.column, scene.drive, scene.run)[4]
     if n_end != steps:
         raise RuntimeError(f"scene run has {n_end} steps, wanted {steps}")
     return scene
 
 
-def steps_for(n_beads: int, quick: bool) -> int:
-    """Steps of one timed run: a fixed number of bead-steps, bounded, even."""
-    bead_steps, (lo, hi) = (
-        (QUICK_BEAD_STEPS, QUICK_STEPS_RANGE) if quick else (BEAD_STEPS, STEPS_RANGE)
-    )
-    return 2 * int(round(min(hi, max(lo, bead_steps / n_beads)) / 2))
+def steps_for(study: Study, n_beads: int, quick: bool) -> int:
+    """Return the steps of one timed run: a fixed number of bead-steps, bounded, even."""
+    spec = study.data["steps"]["quick" if quick else "full"]
+    steps = min(spec["max"], max(spec["min"], spec["bead_steps"] / n_beads))
+    return 2 * int(round(steps / 2))
 
 
-# --- native ---------------------------------------------------------------------------------
+# --- timing ---------------------------------------------------------------------------------
 
 
-def warm_up_native() -> None:
-    """Compile (or load from numba's cache) the kernels before anything is timed."""
-    for damping in DAMPINGS:
-        scene = speed_scene(10, damping, 64)
-        dt = schedule(scene.column, scene.drive, scene.run)[0]
-        _native_run(scene, dt, 64)
-        run_engine("native", scene, Path(tempfile.gettempdir()))
-    top_response(scene.column, "bead", np.array([0.1, 0.2]))
+def _through_engine(engine: str, scene: Scene, workdir: Path) -> dict:
+    """Time one run through ``run_engine``: its row's wall time, this thread's CPU time."""
+    cpu = time.thread_time()
+    row, trajectory = run_engine(engine, scene, workdir)
+    cpu = time.thread_time() - cpu
+    if row["status"] != "ok":
+        raise RuntimeError(f"{engine}: {row['message']}")
+    z_top = float(trajectory[-1]) if trajectory is not None else math.nan
+    return {"seconds": row["wall_time_s"], "cpu_seconds": cpu, "steps": row["steps"],
+            "dt": row["dt"], "z_top": z_top}  # fmt: skip
 
 
-def _native_run(scene: Scene, dt: float, steps: int) -> tuple[float, float, ColumnState]:
-    """One response-measuring native run of ``steps`` sweeps from the rest state:
-    (wall seconds, CPU seconds of this thread, final state)."""
-    col, drv = scene.column, scene.drive
-    state = ColumnState(col, drv, dt)
-    acc, win, sep = new_accumulator(), np.zeros(4), np.array([-1.0])
-    chunk = max(1, CHUNK_BEAD_STEPS // (col.n_beads + 1))
-    start, cpu = time.perf_counter(), time.thread_time()
-    while state.step < steps:
-        todo = min(chunk, steps - state.step)
-        status, n = state.advance(
-            todo, window=(0, steps, True), acc=acc, win=win, sep0=-1, separation=sep
-        )
-        if status != kernels.OK:
-            raise RuntimeError(f"native N = {col.n_beads}: kernel status {status} at step {n}")
-    return time.perf_counter() - start, time.thread_time() - cpu, state
+def measure(study: Study, engine: str, scene: Scene, workdir: Path, options=None) -> dict:
+    """Time one run of the engine: with its timing function, else through ``run_engine``."""
+    function = study.functions.get(engine)
+    if function is None:
+        return _through_engine(engine, scene, workdir)
+    return function(scene, workdir, **(options or {}))
 
 
-def time_native(scene: Scene, dt: float, steps: int, repeats: int = NATIVE_REPEATS):
-    """(best wall seconds, best CPU seconds of at least ``repeats`` runs, final top z (m)).
-
-    Short runs are repeated until NATIVE_MIN_SECONDS have been spent (at most 1000 runs).
-    """
-    best, best_cpu, state, total, count = math.inf, math.inf, None, 0.0, 0
-    while count < repeats or (total < NATIVE_MIN_SECONDS and count < 1000):
-        seconds, cpu, state = _native_run(scene, dt, steps)
-        best, best_cpu = min(best, seconds), min(best_cpu, cpu)
-        total, count = total + seconds, count + 1
-    z_top = state.u[-1] + scene.column.rest_heights(scene.drive.kind)[-1]
-    return best, best_cpu, float(z_top)
-
-
-# --- LAMMPS ---------------------------------------------------------------------------------
-
-_LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms", re.M)
-_CPU = re.compile(r"^(\S+)% CPU use", re.M)
-_BUILDS = re.compile(r"^Neighbor list builds = (\d+)", re.M)
-_GHOSTS = re.compile(r"^Nghost:\s+(\S+)", re.M)
-_MEMORY = re.compile(r"^Per MPI rank memory allocation \(min/avg/max\) = \S+ \| (\S+)", re.M)
+def timed(
+    study: Study, engine: str, scene: Scene, workdir: Path, quick: bool, options=None
+) -> dict:
+    """Return the fastest of the engine's repeated timings of the scene (see the data file)."""
+    spec = study.timing(engine)
+    runs = spec.get("best_of", 1)
+    if not quick and scene.column.n_beads <= spec.get("full_best_of_max_beads", math.inf):
+        runs = spec.get("full_best_of", runs)
+    min_seconds = spec.get("min_seconds", 0.0)
+    best, total, count = None, 0.0, 0
+    while count < runs or (total < min_seconds and count < MAX_RUNS):
+        result = measure(study, engine, scene, Path(workdir) / f"r{count}", options)
+        if best is None or result["seconds"] < best["seconds"]:
+            best = result
+        total, count = total + result["seconds"], count + 1
+    return best
 
 
-def parse_log(text: str) -> dict:
-    """Loop time, per-section seconds and fractions, neighbor builds, ghosts, memory (MiB)
-    of the last run in a LAMMPS log (printed when the run has ``post yes``)."""
-    loops = list(_LOOP.finditer(text))
-    if not loops:
-        raise ValueError("no 'Loop time' line in the LAMMPS log")
-    tail = text[loops[-1].start() :]
-    out = {"loop_seconds": float(loops[-1].group(1)), "procs": int(loops[-1].group(2))}
-    head = tail.find("MPI task timing breakdown")
-    if head < 0:
-        raise ValueError("no 'MPI task timing breakdown' in the LAMMPS log (run without post?)")
-    for line in tail[head:].splitlines()[3:]:
-        fields = [f.strip() for f in line.split("|")]
-        if len(fields) != 6 or fields[0] not in SECTIONS:
-            break
-        name = fields[0].lower()
-        out[f"{name}_seconds"] = float(fields[2])
-        out[f"{name}_fraction"] = float(fields[5]) / 100.0
-    for section in SECTIONS:
-        if f"{section.lower()}_fraction" not in out:
-            raise ValueError(f"section {section} missing from the LAMMPS timing breakdown")
-    found = _CPU.search(tail)
-    out["cpu_use"] = float(found.group(1)) / 100.0 if found else math.nan
-    found = _BUILDS.search(tail)
-    out["neighbor_builds"] = int(found.group(1)) if found else -1
-    found = _GHOSTS.search(tail)
-    out["ghosts"] = float(found.group(1)) if found else math.nan
-    memory = list(_MEMORY.finditer(text[: loops[-1].start()]))
-    out["lammps_memory_mib"] = float(memory[-1].group(1)) if memory else math.nan
-    return out
-
-
-def time_lammps(scene: Scene, workdir: Path, record: bool = True, unfix=()) -> dict:
-    """Time ``run STEPS post yes`` of the scene's deck on a fresh instance.
-
-    record=False removes the deck's recording fixes first; unfix names more fixes to remove
-    (a diagnostic of their cost: ``drive`` leaves the driven bead still). Returns the wall
-    and CPU seconds of the run command, the final top-bead height and the parsed log.
-    """
-    deck = lammps_engine.render(scene, workdir)
-    log = Path(workdir) / "log.lammps"
-    lmp = lammps_engine.open_deck(deck, log)
-    try:
-        if not record:
-            for fix in ("record", "record_below"):
-                if re.search(rf"^fix\s+{fix}\s", deck.setup, re.M):
-                    lmp.command(f"unfix {fix}")
-        for fix in unfix:
-            lmp.command(f"unfix {fix}")
-        start, cpu = time.perf_counter(), time.thread_time()
-        lmp.command(f"run {deck.steps} post yes")
-        seconds, cpu = time.perf_counter() - start, time.thread_time() - cpu
-        z_top = float(lmp.extract_variable("ztop"))
-    finally:
-        lmp.close()
-    info = parse_log(log.read_text(errors="replace"))
-    info.update(seconds=seconds, cpu_seconds=cpu, z_top=z_top, steps=deck.steps, dt=deck.dt)
-    return info
-
-
-def _lammps_best(scene: Scene, workdir: Path, record: bool, repeats: int, unfix=()) -> dict:
-    runs = [time_lammps(scene, workdir / f"r{i}", record, unfix) for i in range(repeats)]
-    return min(runs, key=lambda r: r["seconds"])
+def warm_up(study: Study, workdir: Path) -> None:
+    """Run every engine once on small scenes before anything is timed (numba compiles)."""
+    n = min(study.sizes(True))
+    for damping in study.dampings:
+        scene = speed_scene(study, n, damping, 64)
+        for engine in study.engines:
+            measure(study, engine, scene, workdir / f"warm_{engine}_{damping}")
+            run_engine(engine, scene, workdir / f"warm_{engine}_{damping}")
 
 
 # --- memory ---------------------------------------------------------------------------------
@@ -351,8 +286,10 @@ class _Sampler(threading.Thread):
 
 
 def _trim() -> None:
-    """Return the heap's free pages to the system (glibc malloc_trim), so that memory freed
-    by earlier runs and reused by the next one counts again as an RSS increase."""
+    """Return the heap's free pages to the system (glibc malloc_trim).
+
+    Memory freed by earlier runs and reused by the next one then counts again.
+    """
     try:
         ctypes.CDLL("libc.so.6").malloc_trim(0)
     except (OSError, AttributeError):
@@ -360,7 +297,7 @@ def _trim() -> None:
 
 
 def peak_rss_increase(fn) -> tuple[float, str]:
-    """(peak RSS during fn() minus RSS before (MiB), method)."""
+    """Return (peak RSS during fn() minus RSS before (MiB), method)."""
     gc.collect()
     _trim()
     if _reset_peak():
@@ -379,50 +316,54 @@ def peak_rss_increase(fn) -> tuple[float, str]:
     return (peak - before) / 1024.0, "RSS polled every 1 ms"
 
 
-def _check_row(row: dict, what: str) -> None:
-    if row["status"] != "ok":
-        raise RuntimeError(f"{what}: {row['message']}")
+def _engine_run(engine: str, workdir: Path):
+    def run(scene: Scene) -> None:
+        row = run_engine(engine, scene, workdir)[0]
+        if row["status"] != "ok":
+            raise RuntimeError(f"{engine}: {row['message']}")
+
+    return run
 
 
-def memory_table(workdir: Path, quick: bool, progress: bool) -> pd.DataFrame:
-    """Peak memory increase of response-only runs against run length, both engines."""
+def _variant_run(study: Study, variant: Variant, workdir: Path):
+    def run(scene: Scene) -> None:
+        measure(study, variant.engine, scene, workdir, variant.options)
+
+    return run
+
+
+def memory_table(study: Study, workdir: Path, quick: bool, progress: bool) -> pd.DataFrame:
+    """Peak memory increase of engine runs (and memory variants) against run length."""
+    spec = study.data["memory"]
+    n, damping = spec["n_beads"], spec["damping"]
+    targets = [(e, _engine_run(e, workdir / f"mem_{e}"), get(e).external, {})
+               for e in study.engines]  # fmt: skip
+    targets += [
+        (f"{v.engine}_{v.name}", _variant_run(study, v, workdir / f"mem_{v.engine}_{v.name}"),
+         get(v.engine).external, v.settings)
+        for v in study.variants
+        if v.memory
+    ]  # fmt: skip
+    for _, run, _, settings in targets:  # warm up
+        run(speed_scene(study, n, damping, 1000, settings))
     rows = []
-
-    def native(scene):
-        return lambda: _check_row(run_engine("native", scene, workdir)[0], "native")
-
-    def lammps(scene, sub):
-        return lambda: _check_row(run_engine("lammps", scene, workdir / sub)[0], "lammps")
-
-    def lammps_norecord(scene, sub):
-        return lambda: time_lammps(scene, workdir / sub, record=False)
-
-    warm = speed_scene(MEMORY_BEADS, MEMORY_DAMPING, 1000)
-    native(warm)()
-    lammps(warm, "mem_warm")()
-    lammps_norecord(warm, "mem_warm_norecord")()
-    lammps_steps = QUICK_LAMMPS_MEMORY_STEPS if quick else MEMORY_STEPS
-    for steps in MEMORY_STEPS:
-        scene = speed_scene(MEMORY_BEADS, MEMORY_DAMPING, steps)
-        runs = [("native", native(scene))]
-        if steps in lammps_steps:
-            runs += [
-                ("lammps", lammps(scene, f"mem_{steps}")),
-                ("lammps_norecord", lammps_norecord(scene, f"mem_{steps}_norecord")),
-            ]
-        for engine, fn in runs:
-            mib, method = peak_rss_increase(fn)
+    for steps in spec["steps"]:
+        for label, run, external, settings in targets:
+            if quick and external and steps not in spec["quick_external_steps"]:
+                continue
+            scene = speed_scene(study, n, damping, steps, settings)
+            mib, method = peak_rss_increase(lambda run=run, scene=scene: run(scene))
             traced = math.nan
-            if engine == "native":
+            if not external:  # in-process allocations of beadcol's own engine
                 tracemalloc.start()
-                fn()
+                run(scene)
                 traced = tracemalloc.get_traced_memory()[1] / 2**20
                 tracemalloc.stop()
             rows.append(
                 {
-                    "engine": engine,
-                    "n_beads": MEMORY_BEADS,
-                    "damping": MEMORY_DAMPING,
+                    "engine": label,
+                    "n_beads": n,
+                    "damping": damping,
                     "steps": steps,
                     "peak_increase_mib": mib,
                     "method": method,
@@ -431,8 +372,8 @@ def memory_table(workdir: Path, quick: bool, progress: bool) -> pd.DataFrame:
             )
             if progress:
                 print(
-                    f"memory {engine:>16} {steps:>8} steps: +{mib:.2f} MiB ({method})"
-                    + (f", tracemalloc {traced:.3f} MiB" if engine == "native" else ""),
+                    f"memory {label:>16} {steps:>8} steps: +{mib:.2f} MiB ({method})"
+                    + ("" if external else f", tracemalloc {traced:.3f} MiB"),
                     flush=True,
                 )
     return pd.DataFrame(rows)
@@ -441,127 +382,147 @@ def memory_table(workdir: Path, quick: bool, progress: bool) -> pd.DataFrame:
 # --- linear ---------------------------------------------------------------------------------
 
 
-def time_top_response(n_beads: int, n_frequencies: int, repeats: int = 3) -> float:
-    """Best seconds of one top_response call over Omega in [0.01, 10] (damped scene)."""
-    column = speed_scene(n_beads, "viscoelastic", 2).column
-    omega = np.linspace(0.01, 10.0, n_frequencies) / column.time_scale
-    top_response(column, "bead", omega[:2])
+def time_top_response(study: Study, n_beads: int) -> float:
+    """Return the best seconds of one top_response call over the data file's Omega range."""
+    spec = study.data["linear_cost"]
+    scene = speed_scene(study, n_beads, spec["damping"], 2)
+    column = scene.column
+    lo, hi = spec["Omega"]
+    omega = np.linspace(lo, hi, spec["frequencies"]) / column.time_scale
+    top_response(column, scene.drive.kind, omega[:2])
     best = math.inf
-    for _ in range(repeats):
+    for _ in range(spec["best_of"]):
         start = time.perf_counter()
-        h = top_response(column, "bead", omega)
+        h = top_response(column, scene.drive.kind, omega)
         best = min(best, time.perf_counter() - start)
     if not np.all(np.isfinite(h)):
         raise RuntimeError(f"top_response at N = {n_beads} is not finite")
     return best
 
 
-def linear_table(quick: bool) -> pd.DataFrame:
+def linear_table(study: Study, quick: bool) -> pd.DataFrame:
+    """Return the cost of the discrete linear response at each size of the mode."""
+    spec = study.data["linear_cost"]
     rows = []
-    for n in QUICK_LINEAR_SIZES if quick else LINEAR_SIZES:
-        seconds = time_top_response(n, N_FREQUENCIES)
+    for n in spec["quick_sizes"] if quick else spec["sizes"]:
+        seconds = time_top_response(study, n)
         rows.append(
             {
                 "n_beads": n,
-                "n_frequencies": N_FREQUENCIES,
+                "n_frequencies": spec["frequencies"],
                 "seconds": seconds,
-                "ns_per_bead_frequency": 1e9 * seconds / (n * N_FREQUENCIES),
+                "ns_per_bead_frequency": 1e9 * seconds / (n * spec["frequencies"]),
             }
         )
     return pd.DataFrame(rows)
 
 
-# --- the benchmark --------------------------------------------------------------------------
+# --- the speed table ------------------------------------------------------------------------
 
 
-def speed_tables(workdir: Path, quick: bool, progress: bool):
-    """(speed table, LAMMPS breakdown table): both engines on identical scenes."""
-    version = lammps_engine.check_lammps()
-    rows, breakdown = [], []
-    if progress:
-        print(
-            f"{'N':>7} {'damping':>12} {'steps':>7} {'native ns':>10} {'LAMMPS ns':>10} "
-            f"{'no-rec ns':>10} {'classic ns':>10} {'ratio':>7}",
-            flush=True,
-        )
-    sizes = QUICK_SIZES if quick else SIZES
+def _single(names, one: str, many: Callable[[str], str]) -> dict[str, str]:
+    """Return a column name per engine: ``one`` for a single engine, else ``many(engine)``."""
+    return {e: (one if len(names) == 1 else many(e)) for e in names}
+
+
+def speed_row(
+    study: Study, n: int, damping: str, steps: int, dt: float, results: dict
+) -> dict:  # fmt: skip
+    """Return the speed table's row from the timings ``results[(engine, variant or '')]``."""
+    ref = study.reference
+    own = results[ref, ""]
+    row = {"n_beads": n, "damping": damping, "steps": steps, "dt": dt}
+    series = []
+    for engine in study.engines:
+        series.append((engine, "", f"{engine}"))
+        series += [(engine, v.name, f"{engine}_{v.name}") for v in study.variants_of(engine, True)]
+    for engine, variant, name in series:
+        row[f"{name}_seconds"] = results[engine, variant]["seconds"]
+    for engine, variant, name in series:
+        row[f"{name}_ns_per_bead_step"] = 1e9 * results[engine, variant]["seconds"] / (n * steps)
+    for engine in study.externals:
+        row[f"ratio_{engine}_over_{ref}"] = results[engine, ""]["seconds"] / own["seconds"]
+    for v in study.variants:
+        if v.compare and not v.smallest_only:
+            row[f"ratio_{v.name}_over_{ref}"] = (
+                results[v.engine, v.name]["seconds"] / own["seconds"]
+            )
+    for engine in study.engines:
+        for key, seconds in results[engine, ""].get("compare", {}).items():
+            row[f"ratio_{key}_over_{ref}"] = seconds / own["seconds"]
+    for engine in study.engines:
+        row[f"{engine}_cpu_seconds"] = results[engine, ""]["cpu_seconds"]
+    cpu = _single(study.externals, "ratio_cpu", lambda e: f"ratio_cpu_{e}_over_{ref}")
+    for engine, name in cpu.items():
+        row[name] = results[engine, ""]["cpu_seconds"] / own["cpu_seconds"]
+    for engine in study.engines:
+        row.update(results[engine, ""].get("columns", {}))
+    dz = _single(study.externals, "top_z_difference_m", lambda e: f"top_z_difference_{e}_m")
+    for engine, name in dz.items():
+        row[name] = own["z_top"] - results[engine, ""]["z_top"]
+    return row
+
+
+def speed_tables(study: Study, workdir: Path, quick: bool, progress: bool):
+    """Return (speed table, breakdown tables by engine): the engines on identical scenes."""
+    for engine in study.engines:
+        why = get(engine).unavailable()
+        if why:
+            raise RuntimeError(f"the speed study needs {engine}: {why}")
+    versions = {f"{e}_version": get(e).version() for e in study.externals}
+    sizes = study.sizes(quick)
+    rows = []
+    breakdown: dict[str, list[dict]] = {e: [] for e in study.engines}
+    order = (*study.externals, study.reference)  # the reference last, as it was measured
     for n in sizes:
-        steps = steps_for(n, quick)
-        repeats = 2 if (n <= 1000 and not quick) else 1
-        for damping in DAMPINGS:
-            scene = speed_scene(n, damping, steps)
+        steps = steps_for(study, n, quick)
+        for damping in study.dampings:
+            scene = speed_scene(study, n, damping, steps)
             dt = schedule(scene.column, scene.drive, scene.run)[0]
             base = workdir / f"N{n}_{damping}"
-            runs = {
-                "recorded": _lammps_best(scene, base / "recorded", True, repeats),
-                "norecord": _lammps_best(scene, base / "norecord", False, repeats),
-                "classic": _lammps_best(
-                    speed_scene(n, damping, steps, "gran/hertz/history"),
-                    base / "classic",
-                    True,
-                    repeats,
-                ),
-            }
-            if n == min(sizes):  # what the per-step fixed cost is: the drive's fix move
-                runs["nodrive"] = _lammps_best(scene, base / "nodrive", False, repeats, ["drive"])
-            native_s, native_cpu, native_z = time_native(scene, dt, steps)
-            for variant, r in runs.items():
+            results = {}
+            for engine in order:
+                results[engine, ""] = timed(study, engine, scene, base / engine, quick)
+                for v in study.variants_of(engine):
+                    if v.smallest_only and n != min(sizes):
+                        continue
+                    at = speed_scene(study, n, damping, steps, v.settings) if v.settings else scene
+                    where = base / f"{engine}_{v.name}"
+                    results[engine, v.name] = timed(study, engine, at, where, quick, v.options)
+            for (engine, variant), r in results.items():
                 if r["steps"] != steps or r["dt"] != dt:
-                    raise RuntimeError(f"LAMMPS {variant} ran {r['steps']} steps at {r['dt']}")
-                breakdown.append(
-                    {
-                        "n_beads": n,
-                        "damping": damping,
-                        "variant": variant,
-                        "steps": steps,
-                        "seconds": r["seconds"],
-                    }
-                    | {k: v for k, v in r.items() if k not in ("seconds", "steps")}
-                )
-            rec = runs["recorded"]
-            bead_steps = n * steps
-            row = {
-                "n_beads": n,
-                "damping": damping,
-                "steps": steps,
-                "dt": dt,
-                "native_seconds": native_s,
-                "lammps_seconds": rec["seconds"],
-                "lammps_norecord_seconds": runs["norecord"]["seconds"],
-                "lammps_classic_seconds": runs["classic"]["seconds"],
-                "native_ns_per_bead_step": 1e9 * native_s / bead_steps,
-                "lammps_ns_per_bead_step": 1e9 * rec["seconds"] / bead_steps,
-                "lammps_norecord_ns_per_bead_step": 1e9 * runs["norecord"]["seconds"] / bead_steps,
-                "lammps_classic_ns_per_bead_step": 1e9 * runs["classic"]["seconds"] / bead_steps,
-                "ratio_lammps_over_native": rec["seconds"] / native_s,
-                "ratio_norecord_over_native": runs["norecord"]["seconds"] / native_s,
-                "ratio_loop_over_native": rec["loop_seconds"] / native_s,
-                "native_cpu_seconds": native_cpu,
-                "lammps_cpu_seconds": rec["cpu_seconds"],
-                "ratio_cpu": rec["cpu_seconds"] / native_cpu,
-                "lammps_cpu_use": rec["cpu_use"],
-                "lammps_loop_seconds": rec["loop_seconds"],
-                "lammps_setup_seconds": rec["seconds"] - rec["loop_seconds"],
-                **{f"{s.lower()}_fraction": rec[f"{s.lower()}_fraction"] for s in SECTIONS},
-                "neighbor_builds": rec["neighbor_builds"],
-                "top_z_difference_m": native_z - rec["z_top"],
-                "lammps_version": version,
-            }
+                    raise RuntimeError(
+                        f"{engine} {variant or 'run'} ran {r['steps']} steps at {r['dt']}"
+                    )
+                if "breakdown" in r:
+                    breakdown[engine].append(
+                        {"n_beads": n, "damping": damping,
+                         "variant": variant or study.run_name(engine), "steps": steps,
+                         "seconds": r["seconds"]}
+                        | r["breakdown"]
+                        | {"cpu_seconds": r["cpu_seconds"], "z_top": r["z_top"], "dt": r["dt"]}
+                    )  # fmt: skip
+            row = speed_row(study, n, damping, steps, dt, results) | versions
             rows.append(row)
             if progress:
+                ns = [row[c] for c in row if c.endswith("_ns_per_bead_step")]
+                ratios = [row[f"ratio_{e}_over_{study.reference}"] for e in study.externals]
                 print(
-                    f"{n:>7} {damping:>12} {steps:>7} {row['native_ns_per_bead_step']:>10.3f} "
-                    f"{row['lammps_ns_per_bead_step']:>10.1f} "
-                    f"{row['lammps_norecord_ns_per_bead_step']:>10.1f} "
-                    f"{row['lammps_classic_ns_per_bead_step']:>10.1f} "
-                    f"{row['ratio_lammps_over_native']:>7.0f}",
+                    f"{n:>7} {damping:>12} {steps:>7} "
+                    + " ".join(f"{x:>10.3g}" for x in ns)
+                    + " "
+                    + " ".join(f"{x:>7.0f}" for x in ratios),
                     flush=True,
                 )
-    return pd.DataFrame(rows, columns=SPEED_COLUMNS), pd.DataFrame(breakdown)
+    tables = {e: pd.DataFrame(b) for e, b in breakdown.items() if b}
+    return pd.DataFrame(rows), tables
+
+
+# --- summary and figures --------------------------------------------------------------------
 
 
 def cost_model(n_beads, seconds, steps) -> tuple[float, float]:
-    """Least-squares (relative) fit of seconds per step = a + b N: (a in s, b in s)."""
+    """Fit seconds per step = a + b N by relative least squares: (a in s, b in s)."""
     n = np.asarray(n_beads, float)
     t = np.asarray(seconds, float) / np.asarray(steps, float)
     (a, b), *_ = np.linalg.lstsq(np.column_stack([1.0 / t, n / t]), np.ones_like(t), rcond=None)
@@ -572,146 +533,133 @@ def _load() -> float:
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
 
 
+def _series(study: Study) -> list[tuple[str, str, str]]:
+    """(engine, column prefix, label) of every timing run at each N: engines and variants."""
+    out = []
+    for engine in study.engines:
+        out.append((engine, engine, study.label(engine)))
+        out += [(engine, f"{engine}_{v.name}", v.label) for v in study.variants_of(engine, True)]
+    return out
+
+
+def _sections(frame: pd.DataFrame) -> list[str]:
+    """Return the breakdown's sections: names with a ``_seconds`` and a ``_fraction`` column."""
+    names = [c.removesuffix("_fraction") for c in frame.columns if c.endswith("_fraction")]
+    return [name for name in names if f"{name}_seconds" in frame.columns]
+
+
+def _duration(seconds: float) -> str:
+    return f"{1e6 * seconds:.3g} us" if abs(seconds) >= 1e-6 else f"{1e9 * seconds:.3g} ns"
+
+
+def _ratio_label(study: Study, column: str) -> str:
+    """Return a table header for a ratio column: "LAMMPS / native", "CPU time"."""
+    if column.startswith("ratio_cpu"):
+        return "CPU-time ratio"
+    what, _, over = column.removeprefix("ratio_").partition("_over_")
+    return f"{study.label(what)} / {study.label(over)}"
+
+
+def _breakdown_lines(study: Study, engine: str, frame: pd.DataFrame) -> list[str]:
+    sections = _sections(frame)
+    own = frame[frame["variant"] == study.run_name(engine)]
+    large = own[own["n_beads"] >= 1000] if (own["n_beads"] >= 1000).any() else own
+    small = own[own["n_beads"] == own["n_beads"].min()]
+    name = {s: s.capitalize() for s in sections}
+    per_bead = {
+        s: (1e9 * large[f"{s}_seconds"] / (large["n_beads"] * large["steps"])).median()
+        for s in sections
+    }
+    lines = [
+        f"- Breakdown at N >= {large['n_beads'].min()} (median): "
+        + ", ".join(
+            f"{name[s]} {100 * large[f'{s}_fraction'].median():.1f} % ({per_bead[s]:.2g} ns)"
+            for s in sections
+        )
+        + " per bead-step.",
+        f"- Breakdown at N = {small['n_beads'].iloc[0]} (median), us per step: "
+        + ", ".join(
+            f"{name[s]} {(1e6 * small[f'{s}_seconds'] / small['steps']).median():.2f}"
+            for s in sections
+        )
+        + ".",
+    ]
+    keys = ["n_beads", "damping"]
+    for v in study.variants_of(engine):
+        other = frame[frame["variant"] == v.name]
+        both = own.merge(other, on=keys, suffixes=("", "_v"))
+        if not len(both):
+            continue
+        diff = {s: (1e6 * (both[f"{s}_seconds_v"] - both[f"{s}_seconds"]) / both["steps"]).median()
+                for s in sections}  # fmt: skip
+        lines.append(
+            f"- {v.label} against {study.run_name(engine)}, us per step (median over "
+            f"{len(both)} runs): " + ", ".join(f"{name[s]} {diff[s]:+.2f}" for s in sections)
+            + "."
+        )  # fmt: skip
+    return lines
+
+
 def summary_text(
-    speed: pd.DataFrame, breakdown: pd.DataFrame, memory: pd.DataFrame, linear: pd.DataFrame
-) -> str:
-    """Markdown: the table, the goal, and what bounds each engine, from the measurements."""
-    lines = ["# Native vs LAMMPS on identical scenes", ""]
-    load = _load()
+    study: Study, speed: pd.DataFrame, breakdowns: dict, memory: pd.DataFrame,
+    linear: pd.DataFrame,
+) -> str:  # fmt: skip
+    """Return Markdown: the measured table, the goal, fits and breakdowns per engine, memory."""
+    ref = study.reference
+    label = {e: study.label(e) for e in study.engines}
+    lines = [f"# Speed: {', '.join(label.values())} on identical scenes", ""]
+    versions = ", ".join(f"{label[e]} {speed[f'{e}_version'].iloc[0]}" for e in study.externals)
     start = speed.attrs.get("load_start", math.nan)
     lines += [
-        f"LAMMPS {speed['lammps_version'].iloc[0]}, one MPI rank; 1-minute load average "
-        f"{start:.2f} at the start, {load:.2f} at the end, on {os.cpu_count()} cores "
-        "(other processes running make the timings noisy). ns per bead-step; ratio = LAMMPS "
-        "(deck as the engine runs it, recording z every step, wall time of the run "
-        "command) / native.",
+        f"{versions}; 1-minute load average {start:.2f} at the start, {_load():.2f} at the "
+        f"end, on {os.cpu_count()} cores. ns per bead-step; ratios over {label[ref]} "
+        "(README, Speed, tells what is timed).",
         "",
     ]
-    lines += [
-        "| N | damping | steps | native | LAMMPS | LAMMPS no record | LAMMPS classic "
-        "| ratio | ratio (CPU time) | Pair | Modify | set-up share |",
-        "|" + "---|" * 12,
-    ]
-    for r in speed.itertuples():
-        lines.append(
-            f"| {r.n_beads} | {r.damping} | {r.steps} | {r.native_ns_per_bead_step:.3g} | "
-            f"{r.lammps_ns_per_bead_step:.3g} | {r.lammps_norecord_ns_per_bead_step:.3g} | "
-            f"{r.lammps_classic_ns_per_bead_step:.3g} | {r.ratio_lammps_over_native:.0f} | "
-            f"{r.ratio_cpu:.0f} | "
-            f"{100 * r.pair_fraction:.0f} % | {100 * r.modify_fraction:.0f} % | "
-            f"{100 * r.lammps_setup_seconds / r.lammps_seconds:.0f} % |"
-        )
-    big = speed[speed["n_beads"] >= 100]
-    if len(big):
-        worst = big.loc[big["ratio_lammps_over_native"].idxmin()]
-        verdict = "met" if worst["ratio_lammps_over_native"] >= RATIO_GOAL else "NOT met"
+    series = _series(study)
+    ratios = [c for c in speed.columns if c.startswith("ratio_")]
+    fractions = [c for c in speed.columns if c.endswith("_fraction")]
+    head = ["N", "damping", "steps", *(s[2] for s in series)]
+    head += [_ratio_label(study, c) for c in ratios]
+    head += [c.removesuffix("_fraction").capitalize() for c in fractions]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, r in speed.iterrows():
+        cells = [str(r["n_beads"]), r["damping"], str(r["steps"])]
+        cells += [f"{r[f'{s[1]}_ns_per_bead_step']:.3g}" for s in series]
+        cells += [f"{r[c]:.0f}" for c in ratios]
+        cells += [f"{100 * r[c]:.0f} %" for c in fractions]
+        lines.append("| " + " | ".join(cells) + " |")
+    goal, from_n = study.data.get("ratio_goal"), study.data.get("goal_from_beads", 0)
+    big = speed[speed["n_beads"] >= from_n]
+    for engine in study.externals if goal and len(big) else ():
+        column = f"ratio_{engine}_over_{ref}"
+        worst = big.loc[big[column].idxmin()]
+        verdict = "met" if worst[column] >= goal else "NOT met"
         lines += [
             "",
-            f"Goal (native >= {RATIO_GOAL:.0f} x faster per bead-step for N >= 100): "
-            f"{verdict}; smallest ratio {worst['ratio_lammps_over_native']:.0f} at "
+            f"Goal ({label[ref]} >= {goal:.0f} x faster than {label[engine]} per bead-step "
+            f"for N >= {from_n}): {verdict}; smallest ratio {worst[column]:.0f} at "
             f"N = {worst['n_beads']} ({worst['damping']}).",
         ]
-    dz = np.abs(speed["top_z_difference_m"]).max()
-    lines += [
-        "",
-        f"Same scene: the final top-bead heights of the two engines differ by at most {dz:.3g} m.",
-    ]
-
-    lines += ["", "## What bounds LAMMPS (measured)", ""]
-    for damping in DAMPINGS:
-        sub = speed[speed["damping"] == damping]
-        for label, col in (
-            ("recorded", "lammps_seconds"),
-            ("no record", "lammps_norecord_seconds"),
-            ("classic", "lammps_classic_seconds"),
-        ):
-            a, b = cost_model(sub["n_beads"], sub[col], sub["steps"])
-            lines.append(
-                f"- {damping}, {label}: {1e6 * a:.2f} us per step + "
-                f"{1e9 * b:.1f} ns per bead-step (fit over N)."
-            )
-    rec = breakdown[breakdown["variant"] == "recorded"]
-    large = rec[rec["n_beads"] >= 1000] if (rec["n_beads"] >= 1000).any() else rec
-    small = rec[rec["n_beads"] == rec["n_beads"].min()]
-    frac = {s: large[f"{s.lower()}_fraction"].median() for s in SECTIONS}
-    per_bead = {
-        s: (1e9 * large[f"{s.lower()}_seconds"] / (large["n_beads"] * large["steps"])).median()
-        for s in SECTIONS
-    }
-    lines.append(
-        f"- Breakdown at N >= {large['n_beads'].min()} (median): "
-        + ", ".join(f"{s} {100 * frac[s]:.1f} % ({per_bead[s]:.2g} ns)" for s in SECTIONS)
-        + " per bead-step."
-    )
-    per_step = {
-        s: (1e6 * small[f"{s.lower()}_seconds"] / small["steps"]).median() for s in SECTIONS
-    }
-    lines.append(
-        f"- Breakdown at N = {small['n_beads'].iloc[0]} (median), us per step: "
-        + ", ".join(f"{s} {per_step[s]:.2f}" for s in SECTIONS)
-        + "."
-    )
-    lines.append(
-        f"- Pair alone: {per_bead['Pair']:.1f} ns per bead-step at large N (one contact per "
-        "bead): a half neighbor list walked per atom, 3D distance and relative velocity, "
-        "the GranularModel's sub-model objects (normal, damping, a tangential model with "
-        "zero coefficients), forces and torques written to both atoms."
-    )
-    cls = breakdown[
-        (breakdown["variant"] == "classic") & (breakdown["n_beads"].isin(large["n_beads"]))
-    ]
-    if len(cls):
-        cls_ns = 1e9 * cls["pair_seconds"] / (cls["n_beads"] * cls["steps"])
-        lines.append(
-            f"- Pair with the classic gran/hertz/history style (its own loop, shear history): "
-            f"{cls_ns.median():.1f} ns per bead-step."
-        )
-    lines.append(
-        f"- Neighbor list rebuilds during the runs: {int(rec['neighbor_builds'].max())} "
-        "at most (the beads move far less than half the skin; the lists are built once in "
-        f"the run's set-up). Ghost atoms: {rec['ghosts'].max():g} (one rank), so Comm is "
-        "a fixed per-step cost, no data moves."
-    )
-    keys = ["n_beads", "damping"]
-    both = rec.merge(breakdown[breakdown["variant"] == "norecord"], on=keys, suffixes=("", "_n"))
-    modify = (both["modify_seconds"] - both["modify_seconds_n"]) / both["steps"]
-    wall = (both["seconds"] - both["seconds_n"]) / both["steps"]
-    lines.append(
-        "- Recording z (fix vector of an equal-style variable, every step): Modify grows by "
-        f"{1e6 * modify.median():.2f} us per step (median; wall-time difference "
-        f"{1e6 * wall.median():.2f} us per step, noisier)."
-    )
-    drive = both.merge(breakdown[breakdown["variant"] == "nodrive"], on=keys, suffixes=("", "_d"))
-    if len(drive):
-        cost = (drive["modify_seconds_n"] - drive["modify_seconds_d"]) / drive["steps"]
-        lines.append(
-            f"- The drive (fix move with two equal-style variables of time, evaluated every "
-            f"step), measured by removing it at N = {drive['n_beads'].iloc[0]}: Modify falls "
-            f"by {1e6 * cost.median():.2f} us per step (median): most of LAMMPS' fixed "
-            "per-step cost."
-        )
-    setup = speed["lammps_setup_seconds"] / speed["lammps_seconds"]
-    lines.append(
-        f"- Run set-up inside the timed run command: {100 * setup.max():.1f} % at most "
-        f"(at N = {speed.loc[setup.idxmax(), 'n_beads']})."
-    )
-
-    lines += ["", "## What bounds the native solver", ""]
-    for damping in DAMPINGS:
-        sub = speed[speed["damping"] == damping]
-        a, b = cost_model(sub["n_beads"], sub["native_seconds"], sub["steps"])
-        lines.append(
-            f"- {damping}: {1e9 * a:.1f} ns per step + {1e9 * b:.3f} ns per bead-step (fit over N)."
-        )
-    lines.append(
-        "- Per bead: one fused sweep (force, two half kicks, drift), one sqrt per bead "
-        "vectorised 8 wide (a bare sqrt loop costs ~0.22 ns per element, "
-        "benchmarks/bench_native.py); per step: the drive's cos and sin, the "
-        "response accumulation and a health check every 16 steps."
-    )
-
+    for column in (c for c in speed.columns if c.startswith("top_z_difference")):
+        lines += ["", f"Final top-bead heights, {label[ref]} minus the other engine: "
+                  f"{np.abs(speed[column]).max():.3g} m at most."]  # fmt: skip
+    for engine in (*study.externals, ref):
+        lines += ["", f"## What bounds {label[engine]} (measured)", ""]
+        for damping in study.dampings:
+            sub = speed[speed["damping"] == damping]
+            for e, prefix, name in series:
+                if e != engine or len(sub) < 2:
+                    continue
+                a, b = cost_model(sub["n_beads"], sub[f"{prefix}_seconds"], sub["steps"])
+                lines.append(
+                    f"- {damping}, {name}: {_duration(a)} per step + {_duration(b)} per "
+                    "bead-step (fit over N)."
+                )
+        if engine in breakdowns:
+            lines += _breakdown_lines(study, engine, breakdowns[engine])
     lines += ["", "## Memory (peak RSS increase, MiB)", ""]
-    lines += ["| engine | steps | MiB |", "|---|---|---|"]
+    lines += ["| run | steps | MiB |", "|---|---|---|"]
     lines += [
         f"| {r.engine} | {r.steps} | {r.peak_increase_mib:.2f} |" for r in memory.itertuples()
     ]
@@ -732,44 +680,47 @@ def _pyplot():
     return plt
 
 
-def plot_speed(speed: pd.DataFrame, path: Path) -> None:
+COLORS, MARKERS, STYLES = ("C0", "C3", "C1", "C2", "C4", "C5"), "os^vDP", ("-", "--", ":", "-.")
+
+
+def plot_speed(study: Study, speed: pd.DataFrame, path: Path) -> None:
+    """Plot ns per bead-step over N (log-log) of every timing, and the ratios."""
     plt = _pyplot()
     fig, (ax, axr) = plt.subplots(
         2, 1, figsize=(7, 7.5), sharex=True, gridspec_kw={"height_ratios": [2, 1]}
     )
-    series = (
-        ("native_ns_per_bead_step", "native", "C0", "o"),
-        ("lammps_ns_per_bead_step", "LAMMPS (deck, recording)", "C3", "s"),
-        ("lammps_norecord_ns_per_bead_step", "LAMMPS, no recording", "C1", "^"),
-        ("lammps_classic_ns_per_bead_step", "LAMMPS gran/hertz/history", "C2", "v"),
-    )
-    styles = {"none": "-", "viscoelastic": "--"}
-    for damping, style in styles.items():
+    series = _series(study)
+    ref = study.reference
+    for k, damping in enumerate(study.dampings):
+        style = STYLES[k % len(STYLES)]
         sub = speed[speed["damping"] == damping].sort_values("n_beads")
-        for col, label, color, marker in series:
+        for i, (_, prefix, label) in enumerate(series):
             ax.loglog(
                 sub["n_beads"],
-                sub[col],
+                sub[f"{prefix}_ns_per_bead_step"],
                 style,
-                color=color,
-                marker=marker,
+                color=COLORS[i % len(COLORS)],
+                marker=MARKERS[i % len(MARKERS)],
                 label=f"{label}, {damping}",
             )
-        axr.loglog(
-            sub["n_beads"],
-            sub["ratio_lammps_over_native"],
-            style,
-            color="k",
-            marker="o",
-            label=f"LAMMPS / native, {damping}",
-        )
-    axr.axhline(RATIO_GOAL, color="0.5", lw=1, ls=":", label=f"goal {RATIO_GOAL:.0f}")
+        for i, engine in enumerate(study.externals):
+            axr.loglog(
+                sub["n_beads"],
+                sub[f"ratio_{engine}_over_{ref}"],
+                style,
+                color="k" if i == 0 else COLORS[i % len(COLORS)],
+                marker="o",
+                label=f"{study.label(engine)} / {study.label(ref)}, {damping}",
+            )
+    goal = study.data.get("ratio_goal")
+    if goal:
+        axr.axhline(goal, color="0.5", lw=1, ls=":", label=f"goal {goal:.0f}")
     ax.set_ylabel("time per bead-step (ns)")
     ax.set_title("Identical scenes: same N, steps and dt (one core)")
     ax.legend(fontsize=7, ncol=2)
     ax.grid(True, which="both", alpha=0.3)
     axr.set_xlabel("number of beads N")
-    axr.set_ylabel("LAMMPS / native time per bead-step (-)")
+    axr.set_ylabel(f"time per bead-step over {study.label(ref)}'s (-)")
     axr.legend(fontsize=7)
     axr.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
@@ -777,20 +728,18 @@ def plot_speed(speed: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
-def plot_memory(memory: pd.DataFrame, path: Path) -> None:
+def plot_memory(study: Study, memory: pd.DataFrame, path: Path) -> None:
+    """Plot the peak RSS increase against run length, one line per engine or variant."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
-    labels = {
-        "native": "native (simulate)",
-        "lammps": "LAMMPS engine (run_lammps, recording z)",
-        "lammps_norecord": "LAMMPS deck without recording",
-    }
+    labels = {e: f"{study.label(e)} (engine run)" for e in study.engines}
+    labels |= {f"{v.engine}_{v.name}": v.label for v in study.variants}
     for engine, sub in memory.groupby("engine", sort=False):
         ax.semilogx(sub["steps"], sub["peak_increase_mib"], "o-", label=labels.get(engine, engine))
     n = memory["n_beads"].iloc[0]
     ax.set_xlabel("run length (steps)")
     ax.set_ylabel("peak RSS increase (MiB)")
-    ax.set_title(f"Response-only runs, N = {n}, {memory['damping'].iloc[0]}")
+    ax.set_title(f"Runs from rest, N = {n}, {memory['damping'].iloc[0]}")
     ax.legend()
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
@@ -799,41 +748,41 @@ def plot_memory(memory: pd.DataFrame, path: Path) -> None:
 
 
 def run_speed(out_dir, quick: bool, progress: bool = True) -> dict[str, pd.DataFrame]:
-    """Run the benchmark; write the CSVs, figures and summary into out_dir (see the module)."""
+    """Run the study; write the CSVs, figures and summary into out_dir (see the module)."""
+    study = load_study()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     load_start = _load()
-    warm_up_native()
     with tempfile.TemporaryDirectory(prefix="beadcol_speed_") as tmp:
         work = Path(tmp)
-        speed, breakdown = speed_tables(work / "speed", quick, progress)
-        memory = memory_table(work / "memory", quick, progress)
-    linear = linear_table(quick)
+        warm_up(study, work / "warm")
+        speed, breakdowns = speed_tables(study, work / "speed", quick, progress)
+        memory = memory_table(study, work / "memory", quick, progress)
+    linear = linear_table(study, quick)
     if progress:
         for r in linear.itertuples():
             print(f"linear N = {r.n_beads}, {r.n_frequencies} frequencies: {r.seconds:.4f} s")
     speed.attrs["load_start"] = load_start
-    text = summary_text(speed, breakdown, memory, linear)
+    text = summary_text(study, speed, breakdowns, memory, linear)
     speed.attrs["summary"] = text
-    for name, frame in (
-        ("speed", speed),
-        ("lammps_breakdown", breakdown),
-        ("memory", memory),
-        ("linear_cost", linear),
-    ):
+    frames = {"speed": speed}
+    frames |= {f"{engine}_breakdown": frame for engine, frame in breakdowns.items()}
+    frames |= {"memory": memory, "linear_cost": linear}
+    for name, frame in frames.items():
         frame.to_csv(out / f"{name}.csv", index=False, float_format="%.6g")
     (out / "speed_summary.md").write_text(text)
-    plot_speed(speed, out / "speed.png")
-    plot_memory(memory, out / "memory.png")
+    plot_speed(study, speed, out / "speed.png")
+    plot_memory(study, memory, out / "memory.png")
     if progress:
         print(text)
-    return {"speed": speed, "lammps_breakdown": breakdown, "memory": memory, "linear_cost": linear}
+    return frames
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    """Command line: ``python -m beadcol.studies.speed [DIR] [--quick]``."""
+    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("out", type=Path, nargs="?", default=Path("benchmarks/out/speed"))
-    parser.add_argument("--quick", action="store_true", help=f"N in {QUICK_SIZES}, few steps")
+    parser.add_argument("--quick", action="store_true", help="the quick mode's sizes and steps")
     args = parser.parse_args(argv)
     run_speed(args.out, args.quick)
 

@@ -141,8 +141,10 @@ class LammpsEngine(Engine):
         """Why LAMMPS cannot run: the module or a needed style missing ('' if it can)."""
         try:
             check_lammps()
-        except LammpsUnavailable as err:
-            return str(err)
+        except Exception as err:  # noqa: BLE001 - a library that fails to load, too
+            return (
+                str(err) if isinstance(err, LammpsUnavailable) else f"{type(err).__name__}: {err}"
+            )
         return ""
 
     @classmethod
