@@ -69,6 +69,8 @@ def cmd_run(args) -> int:
         engines.get(name)
     scene = _load_scene(args)
     out = Path(args.out or f"{Path(args.scene).stem}_results.csv")
+    if out.exists() and Path(args.scene).exists() and out.samefile(args.scene):
+        raise SceneError(f"--out: {out} is the scene file itself")
     if out.is_dir():
         raise SceneError(f"--out: {out} is a folder; give a CSV file name")
     if _campaign_folder(out.parent):
@@ -158,7 +160,11 @@ def cmd_regress(args) -> int:
     out = Path(args.out or f"regress_{campaign.name}")
     rows = sweep(campaign, out, args.workers, args.scheduler)
     if args.update:
-        write_table(args.baseline, make_baseline(rows, reference))
+        try:
+            baseline = make_baseline(rows, reference)
+        except ValueError as err:  # the reference failed on a case: no baseline of it
+            return _fail(f"no baseline written: {err}", EXIT_CHECK)
+        write_table(args.baseline, baseline)
         say(f"wrote the baseline {args.baseline}")
         return EXIT_OK
     table = compare(baseline, rows)
@@ -193,7 +199,6 @@ def cmd_report(args) -> int:
     """Write the report's tables and figures of a campaign folder."""
     from beadcol.report import report
 
-    probe_folder(args.folder, "folder")
     for path in report(args.folder):
         say(f"wrote {path}")
     return EXIT_OK

@@ -39,6 +39,7 @@ ALTERNATIVES = (("omega", "Omega", "frequency"), ("amplitude", "Gamma"), ("b", "
 MAX_STEPS = 1e11
 MAX_BEADS = 1_000_000
 MAX_FILE_BYTES = 1_000_000
+MIN_AMPLITUDE = 1e-200  # in bead radii: smaller drives underflow in the response
 
 
 class SceneError(ValueError):
@@ -192,16 +193,22 @@ def parse_override(text: str, source: str = "--set") -> tuple[str, str, object]:
     if not sep or not dot or not section or not key:
         raise SceneError(f"{source}: {text!r}: expected section.key=value")
     raw = raw.strip()
+    if any(c in text for c in "\n\r\x00"):
+        raise SceneError(f"{source}: {text!r}: must be one line")
     try:
-        value = tomllib.loads(f"v = {raw}")["v"]
+        parsed = tomllib.loads(f"v = {raw}")
     except tomllib.TOMLDecodeError:
-        value = raw
-    return section, key.strip(), value
+        parsed = {"v": raw}
+    if list(parsed) != ["v"]:
+        raise SceneError(f"{source}: {text!r}: holds more than one TOML value")
+    return section, key.strip(), parsed["v"]
 
 
 def read_toml(path: str | Path, source: str | None = None) -> dict:
     """Read a TOML file as nested dicts; SceneError (naming the file) when it cannot."""
     source = str(path) if source is None else source
+    if "\x00" in str(path):
+        raise SceneError(f"{source!r}: not a file name (a NUL byte)")
     path = Path(path)
     try:
         if path.exists() and not path.is_file():  # a folder, a FIFO, a device: never read
@@ -209,6 +216,8 @@ def read_toml(path: str | Path, source: str | None = None) -> dict:
         if path.exists() and path.stat().st_size > MAX_FILE_BYTES:
             raise SceneError(f"{source}: larger than {MAX_FILE_BYTES} bytes: not a scene file")
         return tomllib.loads(path.read_bytes().decode("utf-8"))
+    except SceneError:
+        raise
     except FileNotFoundError:
         raise SceneError(f"{source}: no such file") from None
     except OSError as err:
@@ -417,6 +426,9 @@ def _drive(drv: _Reader, column: Column) -> Drive:
     if amplitude >= column.radius:
         drv.fail(which, f"the amplitude {amplitude:.6g} m is not below the bead radius "
                  f"{column.radius:.6g} m")  # fmt: skip
+    if not amplitude >= MIN_AMPLITUDE * column.radius:
+        drv.fail(which, f"the amplitude {amplitude:.6g} m is below {MIN_AMPLITUDE:g} bead radii: "
+                 "lost to underflow")  # fmt: skip
     phase = drv.number("phase", 0.0)
     if abs(phase) > 2 * math.pi:
         drv.fail("phase", f"must lie within [-2 pi, 2 pi] rad, got {phase!r}")

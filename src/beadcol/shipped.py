@@ -35,6 +35,8 @@ def locate(kind: str, text: str, folder: Path | None = None) -> tuple[Path, str]
     with the path as written; otherwise ``text`` must name a shipped file, labelled by
     its name (so that results hold no path of the installation).
     """
+    if "\x00" in text:
+        raise SceneError(f"{text!r}: not a file name (a NUL byte)")
     path = Path(text) if folder is None else Path(folder) / text
     if path.exists():  # a file (read_toml refuses what is not a regular file)
         return path, text if folder is None else str(path)

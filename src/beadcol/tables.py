@@ -44,13 +44,21 @@ def write_trajectory(path: str | Path, z: np.ndarray, dt: float) -> None:
 def probe_folder(folder: str | Path, flag: str) -> None:
     """Make sure files can be written into folder (created if missing), before any work.
 
-    Raises a one-line ``OutputError`` naming the flag and the folder when they cannot.
+    An existing folder is only asked (``os.access``: a read-only file system says no even
+    to root), so that a refused command leaves it as it was. Raises a one-line
+    ``OutputError`` naming the flag and the folder when it cannot be written.
     """
     folder = Path(folder)
     try:
+        if folder.is_dir():
+            if not os.access(folder, os.W_OK | os.X_OK):
+                raise OSError(30 if _read_only(folder) else 13, "", str(folder))
+            return
         folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".probe.", suffix=".tmp")
-        os.close(fd)
-        os.unlink(tmp)
     except OSError as err:
-        raise OutputError(f"{flag}: {folder}: cannot write there: {err.strerror}") from None
+        why = os.strerror(err.errno) if err.errno else str(err)
+        raise OutputError(f"{flag}: {folder}: cannot write there: {why}") from None
+
+
+def _read_only(folder: Path) -> bool:
+    return bool(os.statvfs(folder).f_flag & os.ST_RDONLY)

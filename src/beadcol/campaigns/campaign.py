@@ -86,10 +86,18 @@ def _axis_values(source: str, i: int, axis: dict) -> tuple[str, list]:
     spacing = axis.get("spacing", "linear")
     if num < 1 or spacing not in ("linear", "log") or (spacing == "log" and min(start, stop) <= 0):
         _fail(source, where, "num >= 1; spacing 'linear' or 'log' (log needs positive bounds)")
+    if num > MAX_CASES:
+        _fail(source, f"{where}.num", f"at most {MAX_CASES} values on one axis, got {num}")
     if num > 1 and start == stop:
         _fail(source, where, f"start = stop gives {num} equal values")
-    grid = np.geomspace(start, stop, num) if spacing == "log" else np.linspace(start, stop, num)
-    return key, [float(x) for x in grid]
+    with np.errstate(all="ignore"):
+        grid = np.geomspace(start, stop, num) if spacing == "log" else np.linspace(start, stop, num)
+    if not np.all(np.isfinite(grid)):
+        _fail(source, where, "start and stop overflow between them: give a finite range")
+    values = [float(x) for x in grid]
+    if len(set(values)) < len(values):
+        _fail(source, where, f"start, stop and num give repeated values ({start!r} to {stop!r})")
+    return key, values
 
 
 def _form(key: str) -> tuple[str, tuple[str, ...]] | None:
@@ -184,6 +192,10 @@ def load_campaign(path: str | Path) -> Campaign:
         apply_setting(base, key, value, f"{source}: set", replace_forms=True, sections=sections)
     axes = [_axis_values(source, i, a) for i, a in enumerate(data.get("axis", []))]
     _one_form_each(source, "axis", [k for k, _ in axes])
+    if kind == "onset":
+        for key, _ in axes:
+            if _form(key) and key.startswith("drive.") and "Gamma" in _form(key)[1]:
+                _fail(source, f"axis {key}", "an onset campaign finds the amplitude itself")
     size = math.prod(len(values) for _, values in axes) * len(engines)
     if size > max_cases:
         _fail(source, "[[axis]]", f"the grid has {size} cases, above campaign.max_cases = "
@@ -219,6 +231,8 @@ def load_campaign(path: str | Path) -> Campaign:
             campaign.cases.append(
                 CaseSpec(key, label, registry.path_of(engine), scene_data, base_source, tolerance)
             )
+    if not campaign.cases:
+        _fail(source, "[campaign]", "defines no case")
     return campaign
 
 

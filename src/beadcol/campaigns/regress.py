@@ -87,6 +87,10 @@ def read_baseline(path, source: str) -> pd.DataFrame:
     for col in need[len(REQUIRED) + 2 :]:
         if not pd.api.types.is_numeric_dtype(baseline[col]):
             raise SceneError(f"{source}: column {col}: not numbers")
+    flags = baseline.separated.astype(str).str.lower()
+    if not flags.isin(["true", "false"]).all():
+        raise SceneError(f"{source}: column separated: not True or False everywhere")
+    baseline["separated"] = flags == "true"
     return baseline
 
 

@@ -32,38 +32,43 @@ CAMPAIGN_FILES = {"campaign.toml", "versions.json", "cases", "runs", "rejected",
 
 
 class FolderLock:
-    """An exclusive advisory lock on a folder, naming its holder; released on exit or death."""
+    """An exclusive advisory lock on a folder, released when its holder exits or dies.
+
+    The lock is ``flock`` on the folder itself; ``DIR/.beadcol.lock`` names the holder while
+    it holds it.
+    """
 
     def __init__(self, folder: str | Path, what: str):
-        self.path = Path(folder) / LOCK_NAME
+        self.folder = Path(folder)
+        self.path = self.folder / LOCK_NAME
         self.what = what
-        self.handle = None
+        self.fd: int | None = None
 
     def __enter__(self) -> FolderLock:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        handle = open(self.path, "a+")  # noqa: SIM115 - held until __exit__
+        fd = os.open(self.folder, os.O_RDONLY | os.O_DIRECTORY)
         try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            handle.seek(0)
-            holder = handle.read().strip() or "another process"
-            handle.close()
+            os.close(fd)
+            try:
+                holder = self.path.read_text().strip()
+            except OSError:
+                holder = ""
             raise SceneError(
-                f"{self.path.parent}: in use by {holder}; wait for it or give another folder"
+                f"{self.folder}: in use by {holder or 'another process'}; wait for it or give "
+                "another folder"
             ) from None
-        handle.seek(0)
-        handle.truncate()
+        self.fd = fd
         stamp = time.strftime("%Y-%m-%d %H:%M:%S")
-        handle.write(f"{self.what} (pid {os.getpid()} on {socket.gethostname()}, since {stamp})")
-        handle.flush()
-        self.handle = handle
+        who = f"{self.what} (pid {os.getpid()} on {socket.gethostname()}, since {stamp})"
+        atomic_write_text(self.path, who)
         return self
 
     def __exit__(self, *exc) -> None:
-        if self.handle is not None:
-            self.handle.truncate(0)
-            self.handle.close()  # closing the file releases the lock
-            self.handle = None
+        if self.fd is not None:
+            self.path.unlink(missing_ok=True)
+            os.close(self.fd)  # closing the folder releases the lock
+            self.fd = None
 
 
 def _plain(x):
@@ -78,8 +83,8 @@ class Store:
         self.cases = self.root / "cases"
         self.rejected = self.root / "rejected"
 
-    def prepare(self, campaign: Campaign, new_versions: bool = False) -> None:
-        """Record the campaign and versions; refuse another campaign's or a foreign folder."""
+    def check(self, campaign: Campaign) -> None:
+        """Refuse a folder of another campaign, or of files that are not a campaign's."""
         recorded = self.root / "campaign.toml"
         if self.root.is_dir() and not recorded.exists():
             foreign = sorted(p.name for p in self.root.iterdir() if p.name not in CAMPAIGN_FILES)
@@ -93,6 +98,11 @@ class Store:
                 f"{self.root}: holds the results of another campaign (its campaign.toml "
                 "differs); give another --out"
             )
+
+    def prepare(self, campaign: Campaign, new_versions: bool = False) -> None:
+        """Record the campaign and versions (the folder checked again, under its lock)."""
+        self.check(campaign)
+        recorded = self.root / "campaign.toml"
         self.cases.mkdir(parents=True, exist_ok=True)
         if not recorded.exists():
             atomic_write_text(recorded, campaign.text)

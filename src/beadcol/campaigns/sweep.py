@@ -80,7 +80,7 @@ def connect(scheduler: str):
     except ImportError:
         raise SceneError("--scheduler: dask.distributed is not installed") from None
     try:
-        return Client(scheduler, timeout=30)
+        return Client(scheduler, timeout=10)
     except (OSError, ValueError, TypeError) as err:
         raise SceneError(f"--scheduler: cannot reach {scheduler}: {err}") from None
 
@@ -99,9 +99,10 @@ def sweep(campaign: Campaign, out: str | Path, workers: int | None = None,
     if scheduler:
         connect(scheduler).close()  # an address that does not answer: refused before any work
     out = Path(out)
+    store = Store(out)
+    store.check(campaign)  # before anything is written, and again under the lock
     probe_folder(out, "--out")
     with FolderLock(out, f"beadcol sweep {campaign.name}"):
-        store = Store(out)
         store.prepare(campaign, new_versions)
         done = store.load(campaign.cases)
         todo = [c for c in campaign.cases if c.key not in done

@@ -8,6 +8,7 @@ sections.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -56,4 +57,9 @@ def run_engine(
         row.update(status="failed", message=f"{type(err).__name__}: {err}",
                    wall_time_s=time.perf_counter() - start)  # fmt: skip
         return Outcome(row, None)
+    rinv = row.get("reciprocal_response")
+    measured = scene.run.response or not cls.time_domain
+    finite = isinstance(rinv, float | int) and 0 < rinv < math.inf
+    if row["status"] == "ok" and measured and not finite:
+        return instance.failed(row, f"{cls.name} gave R^-1 = {rinv!r}, not finite and positive")
     return Outcome(row, trajectory)

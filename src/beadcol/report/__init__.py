@@ -27,7 +27,7 @@ from beadcol.report.tables import (
     results_table,
     summary_table,
 )  # fmt: skip
-from beadcol.tables import write_table
+from beadcol.tables import probe_folder, write_table
 
 __all__ = ["report"]
 
@@ -39,6 +39,7 @@ def report(folder: str | Path) -> list[Path]:
     """Tables and figures of a campaign folder from its results.csv; the files written."""
     folder = Path(folder)
     frame = read_results(folder / "results.csv")
+    probe_folder(folder, "folder")
     table = agreement_table(frame)
     written = []
     for name, data in (

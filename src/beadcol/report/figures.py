@@ -9,7 +9,14 @@ import numpy as np
 import pandas as pd
 
 from beadcol.model import linear, theory
-from beadcol.model.params import Column, alpha_from_beta, mu_from_kappa, radius_from_length
+from beadcol.model.params import (
+    DRIVE_KINDS,
+    LENGTH_CONVENTIONS,
+    Column,
+    alpha_from_beta,
+    mu_from_kappa,
+    radius_from_length,
+)  # fmt: skip
 from beadcol.report.agreement import declared
 from beadcol.report.tables import (
     FINITE_AMPLITUDE,
@@ -20,6 +27,7 @@ from beadcol.report.tables import (
     read_frame,
     time_domain,
 )  # fmt: skip
+from beadcol.scene import MAX_BEADS
 
 DPI = 120
 # (marker, size, filled): response engines by model; external codes in turn.
@@ -99,7 +107,8 @@ def discrete_lines(ax, Omega: np.ndarray, panel: pd.DataFrame, colours: dict) ->
     kinds = _uniform(panel.drive_kind)
     conventions = panel.get("length_convention", pd.Series(["paper"]))
     convention = _uniform(conventions) or "paper"
-    if n_beads is None or kinds is None or convention not in ("paper", "surface"):
+    if (n_beads is None or kinds not in DRIVE_KINDS or convention not in LENGTH_CONVENTIONS
+            or not float(n_beads).is_integer() or not 1 <= n_beads <= MAX_BEADS):  # fmt: skip
         return False
     for b in sorted(set(panel.b_key.dropna())):
         r = discrete_reciprocal_response(Omega, int(n_beads), b, kinds, convention)
@@ -171,7 +180,9 @@ def panels(plt, n: int, nrows: int = 1, height: float = 4.8, width: float = 7.5)
 
 
 def legend(ax, outside: bool = False) -> None:
-    """Draw the axes' legend, inside (best place) or to the right of the axes."""
+    """Draw the axes' legend, inside (best place) or to the right of the axes (if any)."""
+    if not ax.get_legend_handles_labels()[0]:
+        return
     if outside:
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     else:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import math
 from pathlib import Path
 
@@ -57,11 +59,17 @@ def _b_key(b) -> float:
 def read_results(path: str | Path) -> pd.DataFrame:
     """results.csv, through ``read_frame``; a missing or unreadable file is a SceneError."""
     try:
-        frame = pd.read_csv(path)
+        text = Path(path).read_bytes().decode("utf-8")
+        frame = pd.read_csv(io.StringIO(text))
     except FileNotFoundError:
         raise SceneError(f"{path}: missing (run beadcol sweep with --out on this folder)") from None
+    except OSError as err:
+        raise SceneError(f"{path}: cannot read: {err.strerror}") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
         raise SceneError(f"{path}: not a results table: {err}") from None
+    widths = {len(r) for r in csv.reader(io.StringIO(text)) if r}
+    if len(widths) > 1:
+        raise SceneError(f"{path}: rows of unequal length (a truncated or damaged table)")
     if "engine" not in frame.columns or "status" not in frame.columns:
         raise SceneError(f"{path}: not a results table (no engine and status columns)")
     if frame.empty:
@@ -77,6 +85,10 @@ def read_frame(frame: pd.DataFrame) -> pd.DataFrame:
             frame[col] = math.nan
     numeric = ["n_beads", "Omega", "b", "Gamma", "amplitude", "reciprocal_response",
                "response_phase", "response_spread", "dt", "steps", "wall_time_s"]  # fmt: skip
+    if "Gamma_c" in frame.columns:  # an onset table: its columns all there
+        for col in ONSET_COLUMNS:
+            if col not in frame.columns:
+                frame[col] = math.nan
     numeric += [c for c in ONSET_COLUMNS if c in frame.columns and c != "separated_below_one"]
     for col in numeric:
         frame[col] = pd.to_numeric(frame[col], errors="coerce")
