@@ -25,4 +25,8 @@ grep -q '^[0-9a-f]*,lammps,ok,' paper.csv
 test -s default/agreement_summary.csv && test -s default/response.png
 "$bin/beadcol" copy paper default --to edit
 test -s edit/paper.toml && test -s edit/default.toml
-! grep -q "$work/venv" default/results.csv  # rows name shipped scenes, not install paths
+if grep -q "$work/venv" default/results.csv; then  # rows name shipped scenes, not paths
+    echo "results.csv holds paths of the installation" >&2
+    exit 1
+fi
+grep -q ',paper,' default/results.csv  # the source column: the shipped name

@@ -18,7 +18,7 @@ from beadcol.engines.tolerance import REGRESSION_SELF, REGRESSION_TWIN, TOLERANC
 from beadcol.scene import SceneError
 
 CHECKED = ("reciprocal_response", "response_phase")
-# Columns a baseline must have; ``lammps_version`` is the version column of beadcol 0.1.
+# Columns a baseline must have (beyond the checked values and their tolerances).
 REQUIRED = ("case", "engine", "scene_id", "separated")
 
 
@@ -74,9 +74,6 @@ def read_baseline(path, source: str) -> pd.DataFrame:
         baseline = pd.read_csv(path)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
         raise SceneError(f"{source}: cannot read the baseline: {err}") from None
-    if "reference_version" not in baseline.columns and "lammps_version" in baseline.columns:
-        baseline = baseline.rename(columns={"lammps_version": "reference_version"})
-        baseline["reference_engine"] = "lammps"  # beadcol 0.1 baselines were LAMMPS'
     need = [*REQUIRED, "reference_engine", "reference_version"]
     need += [f"{c}{s}" for c in CHECKED for s in ("", "_rtol", "_atol")]
     missing = [c for c in need if c not in baseline.columns]

@@ -92,8 +92,6 @@ def read_frame(frame: pd.DataFrame) -> pd.DataFrame:
     numeric += [c for c in ONSET_COLUMNS if c in frame.columns and c != "separated_below_one"]
     for col in numeric:
         frame[col] = pd.to_numeric(frame[col], errors="coerce")
-    if "lammps_version" in frame.columns:  # results of beadcol 0.1
-        frame["engine_version"] = frame.engine_version.fillna(frame.lammps_version)
     for col in ("case", "engine", "status", "drive_kind", "engine_version", "message"):
         values = frame[col].astype(object)
         frame[col] = values.where(values.notna(), "").astype(str)

@@ -270,7 +270,7 @@ def linear_reference(scene: Scene) -> dict:
         value = float(1.0 / abs(u[-1]))
     applies = bool(strain <= LINEAR_STRAIN and (force_ratio < 1.0 or not col.clip_attractive))
     return {
-        "reference": "linear",
+        "reference": "discrete linear response",
         "reference_value": value,
         "linear_strain": strain,
         "linear_force_ratio": force_ratio,
@@ -463,7 +463,7 @@ def checked_row(
         row.update(ref)
         row["reference_error"] = _relative(r, ref["reference_value"])
         if not ref["linear_applies"]:
-            row["reference"] = "linear (not applicable)"
+            row["reference"] = "discrete linear response (not applicable)"
     passes = _passes(est, ref, r)
     row["passes"] = passes
     auto = out.estimates[0]
@@ -561,7 +561,7 @@ def compared_row(
         row.update(ref)
         row["reference_error"] = _relative(r, ref["reference_value"])
         if not ref["linear_applies"]:
-            row["reference"] = "linear (not applicable)"
+            row["reference"] = "discrete linear response (not applicable)"
     drift, spacing, ratio = drift_per_spacing(scene, rn, float(erow["dt"]))
     row["top_drift_per_step"], row["height_spacing"] = drift, spacing
     row["drift_over_spacing"] = ratio
