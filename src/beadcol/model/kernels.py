@@ -23,6 +23,15 @@ from .config import NJIT
 from .response import accumulate, window_start
 
 OK, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
+# Law codes: the elastic law, and the damping force's factor xi^q (q = 1/2, 1/4, 0).
+HERTZ, HOOKE = 0, 1
+UNDAMPED, SQRT, QUARTER, DASHPOT = 0, 1, 2, 3
+DAMPING_CODES = {None: UNDAMPED, 0.5: SQRT, 0.25: QUARTER, 0.0: DASHPOT}
+
+
+def law_code(elastic: str, damping_exponent: float | None) -> int:
+    """Return the kernels' code of a contact law (elastic "hertz" or "hooke", exponent q)."""
+    return (HERTZ if elastic == "hertz" else HOOKE) * 4 + DAMPING_CODES[damping_exponent]
 
 
 @njit(**NJIT)
@@ -65,51 +74,117 @@ def _kick_drift(u, v, j, a, kick, h):
     u[j] = u[j] + h * w
 
 
-@njit(**NJIT)
-def sweep_elastic(u, v, xi_rest, root_rest, k0, k, h, kick, u0):
-    """Undamped sweep; k0, k: Hertz prefactors per mass (m^-0.5 s^-2) of contact 0 and the rest.
+@njit(**NJIT, inline="always")
+def _hooke_increment(xi, dxi, xi_rest, k):
+    """Return k (xi - xi_rest) per mass (m/s^2): the Hooke force minus its rest value.
 
+    -k xi_rest when the contact is open.
+    """
+    return k * (dxi if xi > 0.0 else -xi_rest)
+
+
+@njit(**NJIT, inline="always")
+def _contact(xi, dxi, xi_rest, root_rest, floor, k, d, dv, elastic, damping):
+    """Return the force increment of one contact (m/s^2) under the law (elastic, damping).
+
+    dv is the approach speed dxi/dt (m/s). Literal law codes at the call sites let the
+    compiler keep only the arithmetic of that law: no square root in a Hooke law without
+    one, no damping arithmetic without damping, no fourth root but where q = 1/4.
+    """
+    if elastic == HERTZ:
+        f = elastic_increment(xi, dxi, xi_rest, root_rest, k)
+    else:
+        f = _hooke_increment(xi, dxi, xi_rest, k)
+    if damping == UNDAMPED:
+        return f  # an elastic increment is never below minus the rest force
+    if damping == DASHPOT:
+        f = f + d * (1.0 if xi > 0.0 else 0.0) * dv
+    else:
+        root = math.sqrt(xi if xi > 0.0 else 0.0)
+        if damping == QUARTER:
+            root = math.sqrt(root)
+        f = f + d * root * dv
+    return f if f > floor else floor
+
+
+@njit(**NJIT, inline="always")
+def _sweep(u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping):
+    """Advance every bead one step under the law (elastic, damping); see ``sweep_damped``."""
+    n = u.size - 1
+    dxi = u0 - u[1]
+    xi = xi_rest[0] + dxi
+    f_below = _contact(xi, dxi, xi_rest[0], root_rest[0], floor_rest[0], k0, d0, v0 - v[1],
+                       elastic, damping)  # fmt: skip
+    for j in range(1, n):
+        dxi = u[j] - u[j + 1]
+        xi = xi_rest[j] + dxi
+        f = _contact(xi, dxi, xi_rest[j], root_rest[j], floor_rest[j], k, d, v[j] - v[j + 1],
+                     elastic, damping)  # fmt: skip
+        _kick_drift(u, v, j, f_below - f, kick, h)
+        f_below = f
+    _kick_drift(u, v, n, f_below, kick, h)
+    return xi
+
+
+@njit(**NJIT)
+def sweep_elastic(u, v, xi_rest, root_rest, floor_rest, k0, k, h, kick, u0):
+    """Advance every bead one step under the undamped Hertz law.
+
+    k0, k: Hertz prefactors per mass (m^-0.5 s^-2) of contact 0 and of the others.
     Forces are increments over the rest state, whose contact forces balance gravity exactly,
     so neither the rest forces nor gravity appear. kick is the second half kick of the
     previous step (0 at the very first step). Returns the top contact's overlap at t_n (m).
     """
-    n = u.size - 1
-    dxi = u0 - u[1]
-    xi = xi_rest[0] + dxi
-    f_below = elastic_increment(xi, dxi, xi_rest[0], root_rest[0], k0)
-    for j in range(1, n):
-        dxi = u[j] - u[j + 1]
-        xi = xi_rest[j] + dxi
-        f = elastic_increment(xi, dxi, xi_rest[j], root_rest[j], k)
-        _kick_drift(u, v, j, f_below - f, kick, h)
-        f_below = f
-    _kick_drift(u, v, n, f_below, kick, h)
-    return xi
+    return _sweep(u, v, xi_rest, root_rest, floor_rest, k0, k, 0.0, 0.0, h, kick, u0, 0.0,
+                  HERTZ, UNDAMPED)  # fmt: skip
 
 
 @njit(**NJIT)
 def sweep_damped(u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0):
-    """Viscoelastic sweep; d0, d: damping prefactors per mass (m^-0.5 s^-1).
+    """Advance every bead one step under the viscoelastic Hertz law.
 
+    d0, d: damping prefactors per mass (m^-0.5 s^-1).
     floor_rest[k] is the least force increment of contact k: minus its rest force when
     attractive forces are clipped (total force >= 0), -inf for the unclipped law.
     """
-    n = u.size - 1
-    dxi = u0 - u[1]
-    xi = xi_rest[0] + dxi
-    root = math.sqrt(xi if xi > 0.0 else 0.0)
-    f_below = elastic_increment(xi, dxi, xi_rest[0], root_rest[0], k0) + d0 * root * (v0 - v[1])
-    f_below = f_below if f_below > floor_rest[0] else floor_rest[0]
-    for j in range(1, n):
-        dxi = u[j] - u[j + 1]
-        xi = xi_rest[j] + dxi
-        root = math.sqrt(xi if xi > 0.0 else 0.0)
-        f = elastic_increment(xi, dxi, xi_rest[j], root_rest[j], k) + d * root * (v[j] - v[j + 1])
-        f = f if f > floor_rest[j] else floor_rest[j]
-        _kick_drift(u, v, j, f_below - f, kick, h)
-        f_below = f
-    _kick_drift(u, v, n, f_below, kick, h)
-    return xi
+    return _sweep(u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0,
+                  HERTZ, SQRT)  # fmt: skip
+
+
+@njit(**NJIT, inline="always")
+def _sweep_law(law, u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0):
+    """Dispatch to the sweep of the law code (ELASTIC * 4 + DAMPING), each specialised."""
+    if law == HERTZ * 4 + SQRT:
+        return _sweep(
+            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT
+        )
+    if law == HERTZ * 4 + UNDAMPED:
+        return _sweep(
+            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED
+        )
+    if law == HERTZ * 4 + QUARTER:
+        return _sweep(
+            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER
+        )
+    if law == HERTZ * 4 + DASHPOT:
+        return _sweep(
+            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT
+        )
+    if law == HOOKE * 4 + UNDAMPED:
+        return _sweep(
+            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, UNDAMPED
+        )
+    if law == HOOKE * 4 + SQRT:
+        return _sweep(
+            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, SQRT
+        )
+    if law == HOOKE * 4 + QUARTER:
+        return _sweep(
+            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, QUARTER
+        )
+    return _sweep(
+        u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, DASHPOT
+    )
 
 
 @njit(**NJIT)
@@ -154,7 +229,7 @@ def drive_at(t, amplitude, omega, phase, t_ramp):
 
 @njit(**NJIT)
 def advance(
-    u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, damped, h,
+    u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, law, h,
     n_begin, n_end, first,
     amplitude, omega, phase, t_ramp,
     measure_response, n_win0, n_win1, hann, acc, win,
@@ -181,12 +256,8 @@ def advance(
                 window_start(win, 0, n_win)
             accumulate(acc, win, n - n_win0, n_win, hann, z, c, s)
         kick = 0.0 if (first and n == n_begin) else 0.5 * h
-        if damped:
-            xi_top = sweep_damped(
-                u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0
-            )
-        else:
-            xi_top = sweep_elastic(u, v, xi_rest, root_rest, k0, k, h, kick, u0)
+        xi_top = _sweep_law(law, u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick,
+                            u0, v0)  # fmt: skip
         if measure_separation and n >= n_sep0 and xi_top <= 0.0 and separation[0] < 0.0:
             separation[0] = t
         if (n + 1) % check_every == 0:

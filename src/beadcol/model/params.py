@@ -10,6 +10,42 @@ import numpy as np
 SQRT2 = math.sqrt(2.0)
 DRIVE_KINDS = ("bead", "wall")
 LENGTH_CONVENTIONS = ("paper", "surface")
+ELASTIC_LAWS = {"hertz": 1.5, "hooke": 1.0}  # law -> exponent p of F = k xi^p
+DAMPING_EXPONENTS = (0.0, 0.25, 0.5)  # q of the damping force c xi^q dxi/dt
+
+
+@dataclass(frozen=True)
+class ContactLaw:
+    """Normal contact force ``F = k xi^p + c xi^q dxi/dt`` of the pairs and the wall contact.
+
+    elastic: "hertz" (p = 3/2, k in N/m^1.5) or "hooke" (p = 1, k in N/m); damping_exponent
+    q: None (no damping), 0 (a dashpot), 1/4 (restitution-based Hertz, Tsuji) or 1/2
+    (viscoelastic Hertz), c in N s/m^(1+q). Pair coefficients join two beads (the driven
+    bead too), wall coefficients the wall and bead 1.
+    """
+
+    elastic: str
+    k_pair: float
+    k_wall: float
+    damping_exponent: float | None = None
+    c_pair: float = 0.0
+    c_wall: float = 0.0
+
+    def __post_init__(self):
+        if self.elastic not in ELASTIC_LAWS:
+            raise ValueError(f"elastic law must be one of {', '.join(ELASTIC_LAWS)}")
+        if self.damping_exponent is not None and self.damping_exponent not in DAMPING_EXPONENTS:
+            raise ValueError(f"damping exponent must be one of {DAMPING_EXPONENTS}")
+
+    @property
+    def exponent(self) -> float:
+        """Exponent p of the elastic force k xi^p."""
+        return ELASTIC_LAWS[self.elastic]
+
+    @property
+    def damped(self) -> bool:
+        """Whether the law has a damping force."""
+        return self.damping_exponent is not None
 
 
 def kappa_from_mu(mu: float, density: float) -> float:
@@ -56,8 +92,10 @@ class Column:
     """A column of N free identical beads on a driver (bead 0 or a flat wall).
 
     radius (m), density (kg/m^3), mu (Pa), alpha (Pa s), gravity (m/s^2).
-    Pair contact law ``F = sqrt(R) (mu xi^1.5 + alpha dxi/dt sqrt(xi))``;
-    the wall contact carries an extra factor sqrt(2) (effective radius R instead of R/2).
+    Without ``law``, the pair contact law is the paper's ``F = sqrt(R) (mu xi^1.5 + alpha
+    dxi/dt sqrt(xi))`` and the wall contact carries an extra factor sqrt(2) (effective radius
+    R instead of R/2); mu and alpha then also give the continuum scales. With ``law`` (any
+    other contact law), mu and alpha give only those scales (Omega, b).
     """
 
     n_beads: int
@@ -68,6 +106,34 @@ class Column:
     gravity: float = 9.81
     clip_attractive: bool = False
     length_convention: str = "paper"
+    law: ContactLaw | None = None
+
+    @property
+    def contact_law(self) -> ContactLaw:
+        """The contact law: ``law``, or the paper's from mu and alpha."""
+        if self.law is not None:
+            return self.law
+        root = math.sqrt(self.radius)
+        return ContactLaw("hertz", root * self.mu, SQRT2 * root * self.mu,
+                          0.5 if self.alpha > 0.0 else None, root * self.alpha,
+                          SQRT2 * root * self.alpha)  # fmt: skip
+
+    def contact_coefficients(self, drive_kind: str) -> tuple[np.ndarray, np.ndarray]:
+        """Elastic k_k and damping c_k coefficients of contacts k = 0..N-1 (the law's units).
+
+        Contact k joins beads k and k+1; with a wall drive, contact 0 is the wall's.
+        """
+        if self.law is None:  # the paper's law, as sqrt(R) or sqrt(2 R) times mu and alpha
+            c = self.contact_prefactors(drive_kind)
+            return c * self.mu, c * self.alpha
+        law = self.law
+        k = np.full(self.n_beads, law.k_pair)
+        d = np.full(self.n_beads, law.c_pair)
+        if drive_kind == "wall":
+            k[0], d[0] = law.k_wall, law.c_wall
+        elif drive_kind != "bead":
+            raise ValueError(f"unknown drive kind {drive_kind!r}")
+        return k, d
 
     @property
     def mass(self) -> float:
@@ -119,7 +185,10 @@ class Column:
     def rest_overlaps(self, drive_kind: str) -> np.ndarray:
         """Return the static overlaps xi_k (m): contact k carries the weight of beads k+1..N."""
         load = (self.n_beads - np.arange(self.n_beads)) * self.mass * self.gravity
-        return (load / (self.contact_prefactors(drive_kind) * self.mu)) ** (2.0 / 3.0)
+        k, _ = self.contact_coefficients(drive_kind)
+        if self.contact_law.elastic == "hooke":
+            return load / k
+        return (load / k) ** (2.0 / 3.0)
 
     def rest_heights(self, drive_kind: str) -> np.ndarray:
         """Rest heights z_k (m), k = 0..N, of the bead centres; z_0 = 0 is the driver.
@@ -134,9 +203,15 @@ class Column:
 
     def rest_stiffness(self, drive_kind: str) -> tuple[np.ndarray, np.ndarray]:
         """Linearised contact stiffness s_k (N/m) and damping d_k (N s/m) at rest."""
-        c = self.contact_prefactors(drive_kind)
-        root = np.sqrt(self.rest_overlaps(drive_kind))
-        return 1.5 * c * self.mu * root, c * self.alpha * root
+        law = self.contact_law
+        k, c = self.contact_coefficients(drive_kind)
+        xi = self.rest_overlaps(drive_kind)
+        root = np.sqrt(xi)
+        s = 1.5 * k * root if law.elastic == "hertz" else k.copy()
+        q = law.damping_exponent
+        if q is None:
+            return s, np.zeros_like(s)
+        return s, c * (root if q == 0.5 else np.sqrt(root) if q == 0.25 else 1.0)
 
 
 @dataclass(frozen=True)

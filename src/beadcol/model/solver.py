@@ -71,32 +71,52 @@ def impact_speed(drive: Drive, gravity: float) -> float:
 
 
 def contact_time(column: Column, drive_kind: str, speed: float) -> float:
-    """Shortest Hertz contact time (s) of the column's contacts at impact speed (m/s)."""
-    c = column.contact_prefactors(drive_kind)
+    """Shortest contact time (s) of the column's contacts at an impact speed (m/s).
+
+    Hertz: the elastic impact's 2.868 (m_eff^2 / (E_eff^2 R_eff v))^(1/5), with
+    E_eff sqrt(R_eff) = 3/4 k; Hooke: half the period of the contact, pi sqrt(m_eff / k).
+    """
+    law = column.contact_law
+    k, _ = column.contact_coefficients(drive_kind)
     m = column.mass
     times = []
-    for prefactor, m_eff in ((c[-1], 0.5 * m), (c[0], m)):  # the driver moves as prescribed
-        e_root_r = 0.75 * prefactor * column.mu  # E_eff sqrt(R_eff)
-        times.append(HERTZ_TIME * (m_eff**2 / (e_root_r**2 * speed)) ** 0.2)
+    for k_contact, m_eff in ((k[-1], 0.5 * m), (k[0], m)):  # the driver moves as prescribed
+        if law.elastic == "hooke":
+            times.append(math.pi * math.sqrt(m_eff / k_contact))
+        else:
+            e_root_r = 0.75 * k_contact  # E_eff sqrt(R_eff)
+            times.append(HERTZ_TIME * (m_eff**2 / (e_root_r**2 * speed)) ** 0.2)
     return min(times)
 
 
 def stability_bound(column: Column, drive: Drive) -> float:
     """Largest stable velocity-Verlet step (s), with the stiffening the drive can cause.
 
-    The linearised column has stiffness-proportional damping, so its highest mode
-    (omega_max) has damping ratio zeta = alpha omega_max / (3 mu); the scheme (damping
-    from half-step velocities) is stable for omega_max dt < 2 (sqrt(1 + zeta^2) - zeta).
-    omega_max is raised by the overlap the drive can add at the bottom contact:
-    stiffness grows as sqrt(xi), so omega as xi^(1/4).
+    The scheme (damping from half-step velocities) is stable for omega_max dt <
+    2 (sqrt(1 + zeta^2) - zeta), omega_max the linearised column's highest mode and zeta its
+    damping ratio: alpha omega_max / (3 mu) for the paper's law, whose damping is
+    stiffness-proportional, and omega_max c / (2 s) of the stiffest contact for the others.
+    A Hertz contact stiffens with the overlap the drive can add at the bottom (omega as
+    xi^(1/4)); a dashpot also needs dt <= m / (2 c), the bound of the damping alone.
     """
-    xi0 = column.rest_overlaps(drive.kind)[0]
+    law = column.contact_law
+    xi = column.rest_overlaps(drive.kind)
+    xi0 = xi[0]
     if not xi0 > 0:  # no gravity: no static load, the contact time sets the step
         return math.inf
-    stiffening = ((xi0 + 4.0 * drive.amplitude) / xi0) ** 0.25
+    stiffening = ((xi0 + 4.0 * drive.amplitude) / xi0) ** 0.25 if law.elastic == "hertz" else 1.0
     w_max = highest_eigenfrequency(column, drive.kind) * stiffening
-    zeta = column.alpha * w_max / (3.0 * column.mu)
-    return 2.0 * (math.sqrt(1.0 + zeta * zeta) - zeta) / w_max
+    if column.law is None:
+        zeta = column.alpha * w_max / (3.0 * column.mu)
+    else:
+        s, d = column.rest_stiffness(drive.kind)
+        stiffest = int(np.argmax(s))
+        zeta = 0.5 * w_max * d[stiffest] / s[stiffest]
+    bound = 2.0 * (math.sqrt(1.0 + zeta * zeta) - zeta) / w_max
+    if law.damping_exponent == 0.0:
+        _, c = column.contact_coefficients(drive.kind)
+        bound = min(bound, column.mass / (2.0 * float(np.max(c))))
+    return bound
 
 
 def time_step(column: Column, drive: Drive, run: Run) -> tuple[float, float, int]:
@@ -143,13 +163,16 @@ class ColumnState:
         self.column, self.drive, self.dt = column, drive, dt
         n = column.n_beads
         m = column.mass
-        c = column.contact_prefactors(drive.kind)
+        law = column.contact_law
+        k, c = column.contact_coefficients(drive.kind)
         self.xi_rest = column.rest_overlaps(drive.kind)
-        self.k0, self.k = c[0] * column.mu / m, c[-1] * column.mu / m
-        self.d0, self.d = c[0] * column.alpha / m, c[-1] * column.alpha / m
-        self.damped = column.alpha > 0.0
+        self.k0, self.k = k[0] / m, k[-1] / m
+        self.d0, self.d = c[0] / m, c[-1] / m
+        self.law = kernels.law_code(law.elastic, law.damping_exponent)
         self.root_rest = np.sqrt(self.xi_rest)
-        rest_force = np.r_[self.k0, np.full(n - 1, self.k)] * self.xi_rest * self.root_rest
+        rest_force = np.r_[self.k0, np.full(n - 1, self.k)] * self.xi_rest
+        if law.elastic == "hertz":
+            rest_force = rest_force * self.root_rest
         self.floor_rest = -rest_force if column.clip_attractive else np.full(n, -math.inf)
         self.t_ramp = drive.ramp_periods * drive.period
         u0, _, _, _ = kernels.drive_at(0.0, drive.amplitude, drive.omega, drive.phase, self.t_ramp)
@@ -170,7 +193,7 @@ class ColumnState:
         traj = np.empty(0) if trajectory is None else trajectory
         status, n = kernels.advance(
             self.u, self.v, self.xi_rest, self.root_rest, self.floor_rest, self.k0, self.k,
-            self.d0, self.d, self.damped, self.dt,
+            self.d0, self.d, self.law, self.dt,
             self.step, self.step + n_steps, self.step == 0,
             dr.amplitude, dr.omega, dr.phase, self.t_ramp,
             window[1] > window[0], window[0], window[1], window[2], acc,

@@ -432,6 +432,17 @@ def _error_text(est: dict, quantity: str) -> str:
     return f"estimated error {_fmt(est['estimated_error'])} ({', '.join(parts)})"
 
 
+def _reference_columns(row: dict, sc, out, run: dict, r: float) -> dict | None:
+    """Add the discrete linear reference of a steady, unseparated run to its row."""
+    ref = out.reference if sc.quantity == "steady" and not run["separated"] else None
+    if ref is not None:
+        row.update(ref)
+        row["reference_error"] = _relative(r, ref["reference_value"])
+        if not ref["linear_applies"]:
+            row["reference"] = "discrete linear response (not applicable)"
+    return ref
+
+
 def checked_row(
     suite: Suite, sc: SuiteScene, scene: Scene, out: CheckedOutcome, limits: dict
 ) -> dict:
@@ -458,12 +469,7 @@ def checked_row(
     row.update(est)
     row["refinements"] = k
     r = float(reported["reciprocal_response"])
-    ref = out.reference if sc.quantity == "steady" and not reported["separated"] else None
-    if ref is not None:
-        row.update(ref)
-        row["reference_error"] = _relative(r, ref["reference_value"])
-        if not ref["linear_applies"]:
-            row["reference"] = "discrete linear response (not applicable)"
+    ref = _reference_columns(row, sc, out, reported, r)
     passes = _passes(est, ref, r)
     row["passes"] = passes
     auto = out.estimates[0]
@@ -556,12 +562,7 @@ def compared_row(
         total = auto["err_step"] + auto["err_separation"] + diff + sep_diff
     est["estimated_error"] = total
     row.update(est)
-    ref = out.reference if sc.quantity == "steady" and not erow["separated"] else None
-    if ref is not None:
-        row.update(ref)
-        row["reference_error"] = _relative(r, ref["reference_value"])
-        if not ref["linear_applies"]:
-            row["reference"] = "discrete linear response (not applicable)"
+    ref = _reference_columns(row, sc, out, erow, r)
     drift, spacing, ratio = drift_per_spacing(scene, rn, float(erow["dt"]))
     row["top_drift_per_step"], row["height_spacing"] = drift, spacing
     row["drift_over_spacing"] = ratio
