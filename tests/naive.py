@@ -48,13 +48,28 @@ def drive_motion(drive: Drive, t: float) -> tuple[float, float]:
 
 
 def contact_forces(column: Column, kind: str, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Contact forces F_k (N), k = 0..N-1, from displacements u and velocities v (j = 0..N)."""
-    c = column.contact_prefactors(kind)
+    """Contact forces F_k (N), k = 0..N-1, from displacements u and velocities v (j = 0..N).
+
+    The paper's law F = c (mu xi^1.5 + alpha dxi/dt sqrt(xi)) without ``column.law``; with
+    it, F = k xi^p + c xi^q dxi/dt, the wall's coefficients for contact 0 of a wall drive.
+    """
     xi = column.rest_overlaps(kind) - np.diff(u)  # xi_rest_k + u_k - u_{k+1}
     xi_dot = -np.diff(v)
     xp = np.maximum(xi, 0.0)
-    root = np.sqrt(xp)
-    force = c * (column.mu * xp * root + column.alpha * xi_dot * root)
+    if column.law is None:
+        c = column.contact_prefactors(kind)
+        root = np.sqrt(xp)
+        force = c * (column.mu * xp * root + column.alpha * xi_dot * root)
+    else:
+        law = column.law
+        k = np.full(column.n_beads, law.k_pair)
+        d = np.full(column.n_beads, law.c_pair)
+        if kind == "wall":
+            k[0], d[0] = law.k_wall, law.c_wall
+        p = 1.5 if law.elastic == "hertz" else 1.0
+        force = k * xp**p
+        if law.damping_exponent is not None:
+            force = force + d * xp**law.damping_exponent * xi_dot
     if column.clip_attractive:
         force = np.maximum(force, 0.0)
     return np.where(xi > 0.0, force, 0.0)

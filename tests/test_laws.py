@@ -1,0 +1,101 @@
+"""The contact laws of the native solver: Hertz and Hooke, each damping exponent.
+
+Each law against the plain-numpy twin (``tests/naive.py``, which writes the law out as
+F = k xi^p + c xi^q dxi/dt) through a moderate drive and through impacts, and against the
+exact discrete linear response of the same column at small amplitude; the rest state holds
+still to the last digits; a 1 % change of a coefficient is seen.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from naive import naive_run
+
+from beadcol.model import linear
+from beadcol.model.params import Column, ContactLaw, Drive
+from beadcol.model.solver import Run, simulate, time_step
+
+RADIUS, DENSITY, G = 1e-3, 2500.0, 9.81  # glass beads (m, kg/m^3, m/s^2)
+MASS = 4.0 / 3.0 * math.pi * RADIUS**3 * DENSITY
+HERTZ_K = 4.0 / 3.0 * 3.3e9 * math.sqrt(RADIUS / 2)  # E* = 3.3 GPa (N/m^1.5)
+HOOKE_K = 2e4  # N/m
+# name -> (elastic, q, damping coefficient of pairs): damping ratios of a few percent
+LAWS = {
+    "hertz": ("hertz", None, 0.0),
+    "hertz-quarter": ("hertz", 0.25, 4.0 * math.sqrt(MASS * HERTZ_K)),
+    "hertz-dashpot": ("hertz", 0.0, 0.05 * math.sqrt(MASS * 1.5 * HERTZ_K * 1e-3)),
+    "hooke": ("hooke", None, 0.0),
+    "hooke-dashpot": ("hooke", 0.0, 0.1 * math.sqrt(MASS * HOOKE_K)),
+    "hooke-sqrt": ("hooke", 0.5, 3.0 * math.sqrt(MASS * HOOKE_K) / math.sqrt(1e-6)),
+}
+
+
+def column(name: str, n: int = 8, clip: bool = False, scale: float = 1.0) -> Column:
+    elastic, q, c = LAWS[name]
+    k = HERTZ_K if elastic == "hertz" else HOOKE_K
+    wall = math.sqrt(2.0) if elastic == "hertz" else 1.0  # the wall contact as one of R* = R
+    law = ContactLaw(elastic, k * scale, k * wall * scale, q, c, c * wall)
+    return Column(n, RADIUS, DENSITY, 1.0, gravity=G, clip_attractive=clip, law=law)
+
+
+def drive(col: Column, kind: str, Gamma: float) -> Drive:
+    omega = 0.5 * linear.eigenfrequencies(col, kind, 1)[0]
+    return Drive(kind, Gamma * G / omega**2, omega)
+
+
+@pytest.mark.parametrize("kind", ["bead", "wall"])
+@pytest.mark.parametrize("name", list(LAWS))
+@pytest.mark.parametrize("Gamma", [0.3, 3.0])
+def test_native_matches_the_naive_twin(name, kind, Gamma):
+    col = column(name, clip=Gamma > 1)
+    drv = drive(col, kind, Gamma)
+    dt = time_step(col, drv, Run())[0]
+    res = simulate(col, drv, Run(0.0, 1.0, dt, trajectory=True, response=False))
+    nv = naive_run(col, drv, dt, res.steps)
+    z = res.trajectory[: nv.u_top.size] - col.rest_heights(kind)[-1]
+    scale = drv.amplitude + np.max(np.abs(nv.u_top))
+    assert res.status == "ok", res.message
+    assert np.max(np.abs(z - nv.u_top)) <= 1e-11 * scale + 4 * np.spacing(col.length)
+    if Gamma > 1:  # the drive is strong enough to open the top contact
+        assert np.any(nv.xi_top <= 0.0)
+
+
+@pytest.mark.parametrize("kind", ["bead", "wall"])
+@pytest.mark.parametrize("name", list(LAWS))
+def test_small_amplitude_agrees_with_the_discrete_linear_response(name, kind):
+    """Damped laws carry the scheme's first-order step error (damping from half-step
+    velocities): it halves with dt, and the extrapolated value meets the linear response."""
+    col = column(name)
+    drv = drive(col, kind, 1e-4)
+    exact = 1.0 / abs(linear.top_response(col, kind, np.array([drv.omega]))[0])
+    if LAWS[name][1] is None:  # undamped: no first-order error; the start's free modes stay
+        res = simulate(col, drv, Run(transient_periods=0.0, periods=40.0))
+        assert res.status == "ok", res.message
+        assert abs(res.reciprocal_response / exact - 1.0) <= 3e-3
+        return
+    dt = time_step(col, drv, Run())[0]
+    coarse, fine = (simulate(col, drv, Run(60.0, 40.0, dt / f)).reciprocal_response / exact - 1
+                    for f in (1, 2))  # fmt: skip
+    assert 1.9 < coarse / fine < 2.1  # first order
+    assert abs(2 * fine - coarse) <= 2e-6  # Richardson: the linear response, to 2e-6
+
+
+@pytest.mark.parametrize("name", list(LAWS))
+def test_the_rest_state_holds_still(name):
+    col = column(name, n=20)
+    drv = Drive("bead", 1e-300 * RADIUS, 100.0)
+    res = simulate(col, drv, Run(0.0, 4.0, trajectory=True, response=False))
+    drift = np.max(np.abs(res.trajectory - col.rest_heights("bead")[-1]))
+    assert drift <= 4 * np.spacing(col.length)
+
+
+@pytest.mark.parametrize("name", ["hertz-quarter", "hooke-dashpot"])
+def test_a_one_percent_change_of_a_coefficient_is_seen(name):
+    base, changed = column(name), column(name, scale=1.01)
+    drv = drive(base, "bead", 1e-4)
+    run = Run(transient_periods=60.0, periods=40.0)
+    a, b = simulate(base, drv, run), simulate(changed, drv, run)
+    assert abs(a.reciprocal_response / b.reciprocal_response - 1.0) > 1e-3
