@@ -158,7 +158,7 @@ def cmd_regress(args) -> int:
         baseline = read_baseline(path, source)
         reference = str(baseline.reference_engine.iloc[0])
     out = Path(args.out or f"regress_{campaign.name}")
-    rows = sweep(campaign, out, args.workers, args.scheduler)
+    rows = sweep(campaign, out, args.workers, args.scheduler, new_versions=args.new_versions)
     if args.update:
         try:
             baseline = make_baseline(rows, reference)
@@ -188,7 +188,7 @@ def cmd_check(args) -> int:
     """Verify a campaign folder; one line per problem."""
     from beadcol.report.check import check_folder
 
-    problems, summary = check_folder(Path(args.folder))
+    problems, summary = check_folder(Path(args.folder), args.campaign and Path(args.campaign))
     for line in problems:
         say(f"PROBLEM: {line}")
     say(summary)
@@ -301,6 +301,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("check", help="verify a campaign folder: every case once, valid, tables")
     p.add_argument("folder")
+    p.add_argument("--campaign", help="the campaign file (default: DIR/campaign.toml; give it "
+                   "when its scene path is relative to where the campaign file lives)")  # fmt: skip
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("report", help="tables (CSV) and figures (PNG) from a campaign folder")
     p.add_argument("folder")
@@ -314,6 +316,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int)
     p.add_argument("--scheduler")
     p.add_argument("--update", action="store_true", help="write the baseline from this run")
+    p.add_argument("--new-versions", action="store_true",
+                   help="resume a folder made with other versions (rows record their own)")
     p.set_defaults(func=cmd_regress)
     p = sub.add_parser("bench", help="error against run time, stability suite, speed")
     p.add_argument("--out", default="results/bench", help="output folder")

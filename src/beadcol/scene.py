@@ -32,6 +32,10 @@ KEYS = {
     "drive": {"kind", "amplitude", "Gamma", "omega", "Omega", "frequency", "phase", "ramp_periods"},
     "run": {"transient_periods", "periods", "dt"},
     "measure": {"response", "separation", "trajectory", "window"},
+    "contact": {
+        "law", "damping", "young", "poisson", "wall_young", "wall_poisson", "k_n", "wall_k_n",
+        "gamma_n", "eta_n", "restitution",
+    },
 }  # fmt: skip
 REQUIRED_SECTIONS = ("column", "drive")
 # forms of one quantity: a scene gives exactly one of each group
@@ -85,7 +89,8 @@ class Scene:
 
     def resolved(self) -> dict:
         """Flat dict of the SI numbers and choices that define the scene (hashed for its id)."""
-        out = {f"column.{k}": v for k, v in asdict(self.column).items()}
+        out = {f"column.{k}": v for k, v in asdict(self.column).items()
+               if not (k == "law" and v is None)}  # the paper's law: ids as before  # fmt: skip
         out.update({f"drive.{k}": v for k, v in asdict(self.drive).items()})
         out.update({f"run.{k}": v for k, v in asdict(self.run).items()})
         for section, values in self.options.items():

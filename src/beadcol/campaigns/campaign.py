@@ -154,7 +154,7 @@ def load_campaign(path: str | Path) -> Campaign:
     name = head.get("name", Path(path).stem)
     if not isinstance(name, str) or not NAME.match(name):
         _fail(source, "campaign.name", "must be a name of letters, digits, '_', '.', '-' "
-              f"(at most 100, not starting with '.' or '-'), got {name!r}")  # fmt: skip
+              f"(at most 100, starting with a letter or digit), got {name!r}")  # fmt: skip
     kind = head.get("kind", "response")
     if kind not in KINDS:
         _fail(source, "campaign.kind", f"must be one of {KINDS}, got {kind!r}")

@@ -74,6 +74,7 @@ def onset_row(scene, engine: str, tol: float, workdir) -> dict:
         if response["status"] != "ok":
             raise RuntimeError(response["message"])
         lo = hi = float(response["reciprocal_response"])
+        row["engine_version"] = response["engine_version"]
     else:
         lo, hi = 0.7 * linear_gamma, 1.3 * linear_gamma
         hi_separates = False

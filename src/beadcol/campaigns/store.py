@@ -139,7 +139,7 @@ class Store:
         for path in sorted(self.cases.glob("*.json")):
             why = self._why_not(path, expected.get(path.stem))
             if why:
-                self.set_aside(path, why, say)
+                self.set_aside(path, why, say, path.stem in expected)
             else:
                 out[path.stem] = json.loads(path.read_bytes().decode("utf-8"))
         return out
@@ -168,12 +168,13 @@ class Store:
                 return f"its {column} {found!r} is not its case's {wanted!r}"
         return ""
 
-    def set_aside(self, path: Path, why: str, say) -> None:
+    def set_aside(self, path: Path, why: str, say, rerun: bool = True) -> None:
         """Move a case file that cannot be trusted into ``rejected/``, and say so."""
         self.rejected.mkdir(exist_ok=True)
         target = self.rejected / f"{path.stem}.{time.strftime('%Y%m%dT%H%M%S')}.{os.getpid()}.json"
         os.replace(path, target)
-        say(f"beadcol: set aside {path.relative_to(self.root)} ({why}); its case runs again")
+        then = "; its case runs again" if rerun else ""
+        say(f"beadcol: set aside {path.relative_to(self.root)} ({why}){then}")
 
     def put(self, key: str, row: dict) -> dict:
         """Store a finished case's row with its digest, atomically; return what was stored."""

@@ -61,6 +61,9 @@ def register(cls: type[Engine]) -> type[Engine]:
     why = _not_an_engine(cls)
     if why:
         raise TypeError(f"{cls!r}: {why}")
+    taken = BUILTIN.get(cls.name) or _plugins().get(cls.name)
+    if taken and taken != f"{cls.__module__}:{cls.__qualname__}":
+        raise TypeError(f"{cls!r}: the name {cls.name!r} is taken by {taken}")
     _registered[cls.name] = cls
     return cls
 

@@ -71,8 +71,8 @@ def wiggle_origin(scene: Scene, dt: float) -> int:
     steps, per_period = round(shift), round(scene.drive.period / dt)
     if abs(shift - steps) > 1e-6 or abs(scene.drive.period / dt - per_period) > 1e-6:
         raise ValueError(
-            "the wall drive needs (phase + pi) / (omega dt) and the period / dt to be whole "
-            'numbers of steps (use dt = "auto")'
+            f"LAMMPS' wall wiggle needs (phase + pi) / (omega dt) = {shift:.6g} and the period /"
+            f" dt to be whole numbers of steps: give a phase that is a multiple of omega dt"
         )
     return (-steps) % per_period
 
