@@ -316,8 +316,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int)
     p.add_argument("--scheduler")
     p.add_argument("--update", action="store_true", help="write the baseline from this run")
-    p.add_argument("--new-versions", action="store_true",
-                   help="resume a folder made with other versions (rows record their own)")
+    p.add_argument(
+        "--new-versions",
+        action="store_true",
+        help="resume a folder made with other versions (rows record their own)",
+    )
     p.set_defaults(func=cmd_regress)
     p = sub.add_parser("bench", help="error against run time, stability suite, speed")
     p.add_argument("--out", default="results/bench", help="output folder")

@@ -16,7 +16,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from beadcol.model import params
+from beadcol.model import laws, params
 from beadcol.model.params import Column, Drive
 from beadcol.model.response import WINDOWS
 from beadcol.model.solver import Run, UnstableStep, time_step
@@ -295,8 +295,12 @@ def scene_from_dict(data: dict, source: str = "<scene>",
     run = _Reader(source, "run", data.get("run", {}))
     mea = _Reader(source, "measure", data.get("measure", {}))
 
+    contact = _Reader(source, "contact", data["contact"]) if "contact" in data else None
     stiffness = next((k for k in ("kappa", "mu") if col.has(k)), "mu")
-    column = _in_range(col, stiffness, lambda: _column(col))
+    if contact is not None:
+        column = _in_range(contact, contact_key(contact), lambda: _column(col, contact))
+    else:
+        column = _in_range(col, stiffness, lambda: _column(col))
     _in_range(col, stiffness, lambda: (column.time_scale, column.mass * column.gravity))
     frequency = drv.one_of(("omega", "Omega", "frequency"))
     drive = _in_range(drv, frequency, lambda: _drive(drv, column))
@@ -386,12 +390,14 @@ def _in_range(reader: _Reader, key: str, derive):
     return out
 
 
-def _column(col: _Reader) -> Column:
+def _column(col: _Reader, contact: _Reader | None = None) -> Column:
     n = col.integer("n_beads", maximum=MAX_BEADS)
     gravity = col.number("gravity", DEFAULT_GRAVITY, positive=True)
     convention = col.choice("length_convention", params.LENGTH_CONVENTIONS, "paper")
     clip = col.boolean("clip_attractive", False)
     density = col.number("density", positive=True)
+    if contact is not None:
+        return _contact_column(col, contact, n, density, gravity, clip, convention)
     material = [k for k in ("radius", "mu", "alpha") if col.has(k)]
     continuum = [k for k in ("length", "kappa", "b", "beta") if col.has(k)]
     if material and continuum:
@@ -416,6 +422,70 @@ def _column(col: _Reader) -> Column:
         mu = col.number("mu", positive=True)
         alpha = col.number("alpha", nonnegative=True)
     return Column(n, radius, density, mu, alpha, gravity, clip, convention)
+
+
+# [contact]: the keys each elastic law takes, and those of the damping models
+LAW_KEYS = {"hertz": ("young", "poisson", "wall_young", "wall_poisson"),
+            "hooke": ("k_n", "wall_k_n")}  # fmt: skip
+DAMPING_KEYS = ("gamma_n", "eta_n", "restitution")
+
+
+def contact_key(contact: _Reader) -> str:
+    """Return the key of [contact] to name when the law's numbers overflow."""
+    return next((k for k in ("young", "k_n") if contact.has(k)), "law")
+
+
+def _contact_column(col: _Reader, contact: _Reader, n: int, density: float, gravity: float,
+                    clip: bool, convention: str) -> Column:  # fmt: skip
+    """Build a column whose contact law comes from [contact] (the column: its geometry)."""
+    for key in ("mu", "alpha", "kappa", "b", "beta"):
+        if col.has(key):
+            col.fail(key, "not with a [contact] section, which gives the contact law: give "
+                     "the column's radius or length and density")  # fmt: skip
+    size = col.one_of(("radius", "length"))
+    value = col.number(size, positive=True)
+    radius = value if size == "radius" else params.radius_from_length(n, value, convention)
+    mass = 4.0 / 3.0 * math.pi * radius**3 * density
+    elastic = contact.choice("law", tuple(LAW_KEYS), "hertz")
+    damping = contact.choice("damping", laws.DAMPING_MODELS, "none")
+    for other, keys in LAW_KEYS.items():
+        for key in keys:
+            if other != elastic and contact.has(key):
+                contact.fail(key, f"not a parameter of the {elastic} law "
+                             f"(it takes {', '.join(LAW_KEYS[elastic])})")  # fmt: skip
+    wanted = laws.PARAMETER.get(damping)
+    for key in DAMPING_KEYS:
+        if key != wanted and contact.has(key):
+            contact.fail(key, f"not a parameter of damping = {damping!r}"
+                         + (f" (it takes {wanted})" if wanted else ""))  # fmt: skip
+    if elastic == "hertz":
+        young = contact.number("young", positive=True)
+        poisson = _poisson(contact, "poisson", None)
+        wall_young = contact.number("wall_young", young, positive=True)
+        wall_poisson = _poisson(contact, "wall_poisson", poisson)
+        k_pair, k_wall = laws.hertz_coefficients(radius, young, poisson, wall_young, wall_poisson)
+    else:
+        k_pair = contact.number("k_n", positive=True)
+        k_wall = contact.number("wall_k_n", k_pair, positive=True)
+    value = 0.0
+    if wanted == "restitution":
+        value = contact.number("restitution", positive=True)
+        if value > 1.0:
+            contact.fail("restitution", f"must lie in (0, 1], got {value!r}")
+    elif wanted is not None:
+        value = contact.number(wanted, nonnegative=True)
+    law = laws.contact_law(elastic, k_pair, k_wall, damping, value, mass, radius)
+    mu = k_pair / math.sqrt(radius)  # the continuum scales (Omega) of the equivalent Hertz law
+    alpha = law.c_pair / math.sqrt(radius) if damping == "viscoelastic" else 0.0
+    return Column(n, radius, density, mu, alpha if elastic == "hertz" else 0.0, gravity, clip,
+                  convention, law)  # fmt: skip
+
+
+def _poisson(contact: _Reader, key: str, default: float | None) -> float:
+    value = contact.number(key, default)
+    if not -1.0 < value < 0.5:
+        contact.fail(key, f"must lie in (-1, 0.5), got {value!r}")
+    return value
 
 
 def _drive(drv: _Reader, column: Column) -> Drive:

@@ -26,12 +26,13 @@ COLUMNS = [
     "Omega", "b", "Gamma", "dt", "steps", "reciprocal_response", "response_phase",
     "response_spread", "separated", "wall_time_s", "engine_version", "separation_time",
     "dt_bound", "clip_attractive", "length_convention", "model", "scheme", "window", "source",
-    "versions",
+    "versions", "contact_law",
 ]  # fmt: skip
 # The type of each column in a stored row (floats may be NaN; JSON gives ints for whole floats).
 COLUMN_TYPES: dict[str, type | tuple[type, ...]] = {
     **dict.fromkeys(["scene_id", "engine", "status", "message", "drive_kind", "engine_version",
-                     "length_convention", "model", "scheme", "window", "source", "versions"],
+                     "length_convention", "model", "scheme", "window", "source", "versions",
+                     "contact_law"],
                     str),
     **dict.fromkeys(["n_beads", "steps"], int),
     **dict.fromkeys(["amplitude", "omega", "Omega", "b", "Gamma", "dt", "reciprocal_response",
@@ -152,6 +153,7 @@ def base_row(scene: Scene, engine: str, model: str = "", scheme: str = "") -> Ro
         "dt_bound": math.nan, "clip_attractive": col.clip_attractive,
         "length_convention": col.length_convention, "model": model, "scheme": scheme,
         "window": scene.run.window, "source": scene.source, "versions": package_versions(),
+        "contact_law": col.contact_law.name,
     }  # fmt: skip
 
 

@@ -30,6 +30,13 @@ class ContactLaw:
     damping_exponent: float | None = None
     c_pair: float = 0.0
     c_wall: float = 0.0
+    damping: str = ""  # the damping model's name, for rows (``beadcol.model.laws``)
+    restitution: float | None = None  # e of the restitution-based models (tsuji, restitution)
+
+    @property
+    def name(self) -> str:
+        """The law as rows name it: elastic law / damping model, e.g. "hertz/tsuji"."""
+        return f"{self.elastic}/{self.damping or ('none' if not self.damped else 'custom')}"
 
     def __post_init__(self):
         if self.elastic not in ELASTIC_LAWS:
@@ -114,9 +121,10 @@ class Column:
         if self.law is not None:
             return self.law
         root = math.sqrt(self.radius)
+        damped = self.alpha > 0.0
         return ContactLaw("hertz", root * self.mu, SQRT2 * root * self.mu,
-                          0.5 if self.alpha > 0.0 else None, root * self.alpha,
-                          SQRT2 * root * self.alpha)  # fmt: skip
+                          0.5 if damped else None, root * self.alpha, SQRT2 * root * self.alpha,
+                          "viscoelastic" if damped else "none")  # fmt: skip
 
     def contact_coefficients(self, drive_kind: str) -> tuple[np.ndarray, np.ndarray]:
         """Elastic k_k and damping c_k coefficients of contacts k = 0..N-1 (the law's units).
@@ -157,7 +165,9 @@ class Column:
 
     @property
     def time_scale(self) -> float:
-        """T (s), the continuum time scale."""
+        """T (s), the continuum time scale; for a Hooke column L / c, c = 2R sqrt(k/m)."""
+        if self.law is not None and self.law.elastic == "hooke":
+            return self.length / (2.0 * self.radius * math.sqrt(self.law.k_pair / self.mass))
         return time_scale(self.length, self.kappa, self.gravity)
 
     @property

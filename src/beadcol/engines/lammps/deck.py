@@ -18,7 +18,15 @@ from beadcol.model.solver import schedule
 from beadcol.scene import Scene
 
 TEMPLATES = Path(str(resources.files(__package__) / "templates"))
-PAIR_STYLES = ("granular", "gran/hertz/history")
+PAIR_STYLES = ("granular", "gran/hertz/history", "gran/hooke", "gran/hooke/history")
+# the laws a classic pair style expresses: style -> (elastic law, damping models)
+CLASSIC = {"gran/hertz/history": ("hertz", ("none", "viscoelastic")),
+           "gran/hooke": ("hooke", ("none", "mass_velocity")),
+           "gran/hooke/history": ("hooke", ("none", "mass_velocity"))}  # fmt: skip
+# beadcol's damping models -> LAMMPS' (pair_style granular, 22Jul2025)
+DAMPING = {"viscoelastic": "viscoelastic", "velocity": "velocity",
+           "mass_velocity": "mass_velocity", "tsuji": "tsuji",
+           "restitution": "coeff_restitution"}  # fmt: skip
 SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")
 PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")
 
@@ -29,20 +37,49 @@ def pair_style(scene: Scene) -> str:
 
 
 def lammps_coefficients(scene: Scene) -> dict:
-    """LAMMPS kn and damping coefficients equal to the native contact laws.
+    """LAMMPS' normal and damping coefficients equal to the native contact law.
 
-    LAMMPS: F = sqrt(R_eff) (kn xi^1.5 + gamma m_eff dxi/dt sqrt(xi)). Native: the prefactor
-    c (sqrt(R) for pairs, sqrt(2R) for the wall) times (mu xi^1.5 + alpha dxi/dt sqrt(xi)).
-    Pairs: R_eff = R/2, m_eff = m/2; wall: R_eff = R, m_eff = m.
+    LAMMPS (pair_style granular, 22Jul2025): F = k delta (hooke) or k a delta (hertz,
+    a = sqrt(R_eff delta)) plus eta times the approach speed, with eta = eta0 (velocity),
+    eta0 m_eff (mass_velocity), eta0 m_eff a (viscoelastic), or alpha(e) or beta(e) times
+    sqrt(m_eff F / delta) (tsuji, coeff_restitution: eta0 is e). Native: k xi^p + c xi^q
+    dxi/dt. Pairs: R_eff = R/2, m_eff = m/2; wall: R_eff = R, m_eff = m. The classic styles
+    take the same k and eta0 (gran/hertz/history as viscoelastic hertz, gran/hooke and
+    gran/hooke/history as mass_velocity hooke).
     """
     col = scene.column
-    c = col.contact_prefactors(scene.drive.kind)
+    law = col.contact_law
+    k, c = col.contact_coefficients(scene.drive.kind)
     m, r = col.mass, col.radius
     out = {}
-    for name, prefactor, r_eff, m_eff in (("pair", c[-1], r / 2, m / 2), ("wall", c[0], r, m)):
-        out[f"k_{name}"] = prefactor * col.mu / math.sqrt(r_eff)
-        out[f"gamma_{name}"] = prefactor * col.alpha / (math.sqrt(r_eff) * m_eff)
+    for name, k_contact, c_contact, r_eff, m_eff in (("pair", k[-1], c[-1], r / 2, m / 2),
+                                                       ("wall", k[0], c[0], r, m)):  # fmt: skip
+        out[f"k_{name}"] = k_contact / math.sqrt(r_eff) if law.elastic == "hertz" else k_contact
+        if law.damping in ("tsuji", "restitution"):
+            eta = law.restitution
+        elif law.damping == "viscoelastic" or not law.damped:
+            eta = c_contact / (math.sqrt(r_eff) * m_eff)
+        elif law.damping == "mass_velocity":
+            eta = c_contact / m_eff
+        else:  # velocity
+            eta = c_contact
+        out[f"gamma_{name}"] = eta
     return out
+
+
+def _law_words(scene: Scene) -> dict:
+    """Return the deck's words for the law; refuse a law the pair style lacks."""
+    law, style = scene.column.contact_law, pair_style(scene)
+    if style in CLASSIC:
+        elastic, models = CLASSIC[style]
+        if law.elastic != elastic or law.damping not in models:
+            raise ValueError(f"pair_style {style} expresses only the {elastic} law with "
+                             f"{' or '.join(models)} damping, not {law.name}")  # fmt: skip
+    if law.damping == "custom":
+        raise ValueError(f"LAMMPS has no damping model for the law {law.name}")
+    damping = f" damping {DAMPING[law.damping]}" if law.damped else ""
+    return {"normal": law.elastic, "damping": damping,
+            "classic_wall": style.removeprefix("gran/") if style in CLASSIC else ""}  # fmt: skip
 
 
 def _number(x: float) -> str:
@@ -86,7 +123,8 @@ def render(scene: Scene, workdir: Path) -> Deck:
     workdir.mkdir(parents=True, exist_ok=True)
     dt, _, _, n_trans, n_end = schedule(col, drv, run)
     wall = drv.kind == "wall"
-    damped = col.alpha > 0
+    damped = col.contact_law.damped
+    words = _law_words(scene)
     if wall and drv.ramp_periods > 0:
         raise ValueError(
             "LAMMPS' wall wiggle cannot ramp the amplitude: set drive.ramp_periods = 0"
@@ -120,6 +158,7 @@ def render(scene: Scene, workdir: Path) -> Deck:
         "limit_damping": " limit_damping" if (damped and col.clip_attractive) else "",
     }  # fmt: skip
     values.update({k: _number(v) for k, v in lammps_coefficients(scene).items()})
+    values.update(words)
     values["gamma_wall_classic"] = values["gamma_wall"] if damped else "1e-300"
     if wall:
         values["wiggle_origin"] = str(wiggle_origin(scene, dt))
