@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from naive import naive_run
 
-from beadcol.model import linear
+from beadcol.model import linear, theory
 from beadcol.model.params import Column, ContactLaw, Drive
 from beadcol.model.solver import Run, simulate, time_step
 
@@ -99,3 +99,21 @@ def test_a_one_percent_change_of_a_coefficient_is_seen(name):
     run = Run(transient_periods=60.0, periods=40.0)
     a, b = simulate(base, drv, run), simulate(changed, drv, run)
     assert abs(a.reciprocal_response / b.reciprocal_response - 1.0) > 1e-3
+
+
+@pytest.mark.parametrize("cd", [0.0, 1e-4])
+def test_hooke_discrete_response_converges_to_the_trigonometric_continuum(cd):
+    """R^-1 = cos(Omega / sqrt(1 + i b Omega)): the discrete column's error falls as 1/N."""
+    Omega = np.array([0.5, 1.0, 2.0])
+    errors = []
+    for n in (100, 400, 1600):
+        law = ContactLaw("hooke", HOOKE_K, HOOKE_K, 0.0, cd, cd, "velocity")
+        col = Column(n, RADIUS, DENSITY, 1.0, law=law)
+        T = col.time_scale
+        h = linear.top_response(col, "bead", Omega / T)
+        exact = theory.hooke_reciprocal_response(Omega, cd / (HOOKE_K * T))
+        errors.append(np.max(np.abs(np.abs(1 / h) / np.abs(exact) - 1)))
+        assert np.max(np.abs(np.exp(1j * np.angle(h)) - np.exp(-1j * np.angle(exact)))) <= 2e-2 / n
+    orders = np.log(np.array(errors[:-1]) / np.array(errors[1:])) / np.log(4.0)
+    assert np.all(np.abs(orders - 1.0) < 0.05)
+    assert errors[-1] < 2e-3

@@ -1,4 +1,9 @@
-"""The bessel engine: the continuum (Bessel) theory of Poeschel and Schwager."""
+"""The bessel engine: the continuum theory of the column, in closed form where one exists.
+
+Viscoelastic (or undamped) Hertz: the Bessel solution of Poeschel and Schwager; Hooke with
+a constant dashpot (or undamped): the trigonometric solution of the uniform column. Other
+laws (damping growing with depth) have no closed form: a failed row says so.
+"""
 
 from __future__ import annotations
 
@@ -14,18 +19,27 @@ from beadcol.scene import Scene
 
 
 class BesselEngine(Engine):
-    """The continuum limit of the linear column: R^-1(Omega; b) in closed form."""
+    """The continuum limit of the linear column: R^-1(Omega) in closed form."""
 
     name = "bessel"
-    description = "continuum (Bessel) theory at the scene's Omega and b"
+    description = "continuum theory (Bessel for Hertz, trigonometric for Hooke) at Omega"
     time_domain = False
     model = "continuum"
 
     def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
-        """R^-1 and phase at the scene's Omega and b."""
+        """R^-1 and phase at the scene's Omega (and b)."""
         row = self.row(scene)
         start = time.perf_counter()
-        rinv = complex(theory.reciprocal_response(scene.Omega, scene.column.b))
+        col = scene.column
+        law = col.contact_law
+        if law.elastic == "hertz" and law.damping in ("none", "viscoelastic"):
+            rinv = complex(theory.reciprocal_response(scene.Omega, col.b))
+        elif law.elastic == "hooke" and law.damping_exponent in (None, 0.0):
+            b = law.c_pair / (law.k_pair * col.time_scale)
+            rinv = complex(theory.hooke_reciprocal_response(scene.Omega, b))
+        else:
+            return self.failed(row, f"no closed-form continuum theory of the law {law.name}: "
+                               "its damping varies with depth")  # fmt: skip
         row["reciprocal_response"], row["response_phase"] = abs(rinv), -float(np.angle(rinv))
         row["wall_time_s"] = time.perf_counter() - start
         return Outcome(linear_criterion(row), None)

@@ -212,3 +212,16 @@ def critical_Gamma(Omega, b=0.0):
         Gamma_c (dimensionless).
     """
     return np.abs(reciprocal_response(Omega, b))
+
+
+def hooke_reciprocal_response(Omega, b=0.0):
+    """Return R^{-1} of the continuum Hooke column: cos(Omega / sqrt(1 + i b Omega)).
+
+    Hooke contacts make the column uniform (its stiffness does not depend on the load), so
+    the continuum is the wave equation with speed c = 2R sqrt(k/m) between a driven bottom
+    and a free top. Omega = omega L / c; b = c_d / (k T), T = L / c, for a constant dashpot
+    c_d beside each spring (complex stiffness k + i omega c_d).
+    """
+    Omega = np.asarray(Omega, dtype=float)
+    out = np.cos(Omega / np.sqrt(1.0 + 1j * b * Omega))
+    return out[()] if out.ndim == 0 else out

@@ -30,6 +30,7 @@ from beadcol.report.tables import (
 from beadcol.scene import MAX_BEADS
 
 DPI = 120
+PAPER_LAWS = ("hertz/viscoelastic", "hertz/none", "")  # "": rows of beadcol 0.1
 # (marker, size, filled): response engines by model; external codes in turn.
 REFERENCE_MARKERS = {"linear": ("x", 7, True), "continuum": ("+", 9, True)}
 EXTERNAL_MARKERS = (("s", 10, False), ("D", 8, False), ("^", 9, False), ("v", 9, False))
@@ -154,7 +155,9 @@ def engine_points(ax, rows: pd.DataFrame, y: str, colours: dict, engines=None,
                 lo, hi = (group[c].to_numpy(float) for c in bounds)
                 yv = group[y].to_numpy(float)
                 yerr = np.nan_to_num(np.vstack([yv - lo, hi - yv]).clip(min=0))
-            text = label(engine, b, group) if label else f"{engine}, b = {b:.3g}"
+            laws = set(group.contact_law) - set(PAPER_LAWS)
+            what = ", ".join(sorted(laws)) if laws else f"b = {b:.3g}"
+            text = label(engine, b, group) if label else f"{engine}, {what}"
             ax.errorbar(group.Omega, group[y], yerr=yerr, fmt=marker_, ms=size, ls="none",
                         mfc=colour if filled else "none", mec=colour, ecolor=colour,
                         mew=1.3, capsize=3, label=text, zorder=3)  # fmt: skip
@@ -212,13 +215,15 @@ def response_panel(ax, rows: pd.DataFrame, colours: dict, engines=None,
     engines = tuple(time_domain(rows) if engines is None else engines)
     Omega = omega_grid(rows.Omega)
     bs = set(rows.b_key.dropna()) if column is None else {_b_key(column.b)}
-    theory_lines(ax, Omega, bs, colours)
+    paper = rows.contact_law.isin(PAPER_LAWS).all() if column is None else column.law is None
+    if paper:  # the lines are the paper law's (another law's references are its rows)
+        theory_lines(ax, Omega, bs, colours)
     if column is not None:
         kind = _uniform(rows.drive_kind) or "bead"
         h = linear.top_response(column, kind, Omega / column.time_scale)
         ax.plot(Omega, 1 / np.abs(h), "-", lw=0.8, color=colours.get(_b_key(column.b), "C0"),
                 label=f"discrete linear, N = {column.n_beads}, {kind} drive")  # fmt: skip
-    elif not discrete_lines(ax, Omega, _ok(rows), colours):
+    elif not (paper and discrete_lines(ax, Omega, _ok(rows), colours)):
         linear_rows = set(rows.loc[rows.model == "linear", "engine"])
         engines = (*engines, *[e for e in engines_of(rows) if e in linear_rows - set(engines)])
     if not engine_points(ax, rows, "reciprocal_response", colours, engines, label=label):

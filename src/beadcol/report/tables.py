@@ -80,7 +80,7 @@ def read_results(path: str | Path) -> pd.DataFrame:
 def read_frame(frame: pd.DataFrame) -> pd.DataFrame:
     """Return result rows with every column the report uses (missing ones empty), types tidied."""
     frame = frame.copy()
-    for col in MAIN_COLUMNS + ["scene_id", *MODEL_COLUMNS]:
+    for col in MAIN_COLUMNS + ["scene_id", "contact_law", *MODEL_COLUMNS]:
         if col not in frame.columns:
             frame[col] = math.nan
     numeric = ["n_beads", "Omega", "b", "Gamma", "amplitude", "reciprocal_response",
@@ -92,7 +92,15 @@ def read_frame(frame: pd.DataFrame) -> pd.DataFrame:
     numeric += [c for c in ONSET_COLUMNS if c in frame.columns and c != "separated_below_one"]
     for col in numeric:
         frame[col] = pd.to_numeric(frame[col], errors="coerce")
-    for col in ("case", "engine", "status", "drive_kind", "engine_version", "message"):
+    for col in (
+        "case",
+        "engine",
+        "status",
+        "drive_kind",
+        "engine_version",
+        "message",
+        "contact_law",
+    ):
         values = frame[col].astype(object)
         frame[col] = values.where(values.notna(), "").astype(str)
     kinds = [declared(r) for r in frame[["engine", *MODEL_COLUMNS]].to_dict("records")]
