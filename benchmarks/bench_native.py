@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import math
 import os
 import re
@@ -33,13 +34,21 @@ if "--asm" in sys.argv:  # numba shows no code loaded from its cache: compile af
 
 from numba import njit  # noqa: E402
 
-from beadcol.model import kernels, params  # noqa: E402
+from beadcol.model import kernels, laws, params  # noqa: E402
 from beadcol.model.response import new_accumulator  # noqa: E402
 from beadcol.model.solver import ColumnState, Run, time_step  # noqa: E402
 
 SIZES = (10, 30, 100, 300, 1000, 3000, 10000, 30000, 100000)
 QUICK_SIZES = (10, 1000, 30000)
-DAMPINGS = ("none", "viscoelastic", "clipped")
+DAMPINGS = (
+    "none",
+    "viscoelastic",
+    "clipped",
+    "hertz/restitution",
+    "hertz/velocity",
+    "hooke",
+    "hooke/velocity",
+)  # the paper's law three ways, then the other laws' kernels
 BEAD_STEPS = 2e8  # work per measurement
 STEPS_RANGE = (2_000, 2_000_000)
 BYTES_PER_BEAD_STEP = 40  # u[j], v[j] read and written, xi_rest[j] read (u[j+1] from cache)
@@ -59,7 +68,28 @@ def paper_scene(n_beads: int, damping: str) -> tuple[params.Column, params.Drive
         gravity=GRAVITY,
         clip_attractive=damping == "clipped",
     )
-    return column, params.Drive("bead", 1.0e-4, 1.0 / t_scale)
+    drive = params.Drive("bead", 1.0e-4, 1.0 / t_scale)
+    if "/" in damping or damping == "hooke":  # another law, of the paper column's stiffness
+        column = dataclasses.replace(column, alpha=0.0, law=other_law(column, damping))
+    return column, drive
+
+
+def other_law(column: params.Column, name: str) -> params.ContactLaw:
+    """A law of about the paper column's stiffness and a damping ratio of a few percent."""
+    k_hertz = math.sqrt(column.radius) * column.mu
+    m_eff = 0.5 * column.mass
+    if name.startswith("hertz"):
+        if name == "hertz/restitution":
+            return laws.contact_law("hertz", k_hertz, k_hertz * math.sqrt(2), "restitution",
+                                    0.9, column.mass, column.radius)  # fmt: skip
+        eta = 0.05 * math.sqrt(m_eff * 1.5 * k_hertz * math.sqrt(column.rest_overlaps("bead")[0]))
+        return params.ContactLaw("hertz", k_hertz, k_hertz * math.sqrt(2), 0.0, eta, eta,
+                                 "velocity")  # fmt: skip
+    k = 1.5 * k_hertz * math.sqrt(column.rest_overlaps("bead")[0])
+    if name == "hooke":
+        return params.ContactLaw("hooke", k, k, damping="none")
+    eta = 0.05 * math.sqrt(m_eff * k)
+    return params.ContactLaw("hooke", k, k, 0.0, eta, eta, "velocity")
 
 
 def steps_for(n_beads: int, bead_steps: float = BEAD_STEPS) -> int:
