@@ -301,7 +301,8 @@ def scene_from_dict(data: dict, source: str = "<scene>",
         column = _in_range(contact, contact_key(contact), lambda: _column(col, contact))
     else:
         column = _in_range(col, stiffness, lambda: _column(col))
-    _in_range(col, stiffness, lambda: (column.time_scale, column.mass * column.gravity))
+    law_reader, law_key = (contact, contact_key(contact)) if contact else (col, stiffness)
+    _in_range(law_reader, law_key, lambda: (column.time_scale, column.mass * column.gravity))
     frequency = drv.one_of(("omega", "Omega", "frequency"))
     drive = _in_range(drv, frequency, lambda: _drive(drv, column))
     _in_range(drv, frequency, lambda: (drive.omega, drive.period, drive.omega**2))
@@ -309,7 +310,7 @@ def scene_from_dict(data: dict, source: str = "<scene>",
               lambda: (drive.amplitude, drive.Gamma(column.gravity)))  # fmt: skip
     xi0 = column.rest_overlaps(drive.kind)[0]
     if xi0 >= column.radius:
-        col.fail("mu" if col.has("mu") else "kappa", f"too soft: the bottom rest overlap "
+        law_reader.fail(law_key, f"too soft: the bottom rest overlap "
                  f"{xi0:.6g} m is not below the bead radius {column.radius:.6g} m")  # fmt: skip
     transient = run.number("transient_periods", 20.0, nonnegative=True)
     periods = run.number("periods", 20.0, positive=True)

@@ -30,16 +30,12 @@ class BesselEngine(Engine):
         """R^-1 and phase at the scene's Omega (and b)."""
         row = self.row(scene)
         start = time.perf_counter()
-        col = scene.column
-        law = col.contact_law
-        if law.elastic == "hertz" and law.damping in ("none", "viscoelastic"):
-            rinv = complex(theory.reciprocal_response(scene.Omega, col.b))
-        elif law.elastic == "hooke" and law.damping_exponent in (None, 0.0):
-            b = law.c_pair / (law.k_pair * col.time_scale)
-            rinv = complex(theory.hooke_reciprocal_response(scene.Omega, b))
-        else:
-            return self.failed(row, f"no closed-form continuum theory of the law {law.name}: "
+        rinv = theory.continuum_reciprocal_response(scene.column, scene.Omega)
+        if rinv is None:
+            law = scene.column.contact_law.name
+            return self.failed(row, f"no closed-form continuum theory of the law {law}: "
                                "its damping varies with depth")  # fmt: skip
+        rinv = complex(rinv)
         row["reciprocal_response"], row["response_phase"] = abs(rinv), -float(np.angle(rinv))
         row["wall_time_s"] = time.perf_counter() - start
         return Outcome(linear_criterion(row), None)

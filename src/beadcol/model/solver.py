@@ -113,8 +113,8 @@ def stability_bound(column: Column, drive: Drive) -> float:
         stiffest = int(np.argmax(s))
         zeta = 0.5 * w_max * d[stiffest] / s[stiffest]
     bound = 2.0 * (math.sqrt(1.0 + zeta * zeta) - zeta) / w_max
-    if law.damping_exponent == 0.0:
-        _, c = column.contact_coefficients(drive.kind)
+    _, c = column.contact_coefficients(drive.kind)
+    if law.damping_exponent == 0.0 and np.max(c) > 0.0:
         bound = min(bound, column.mass / (2.0 * float(np.max(c))))
     return bound
 

@@ -225,3 +225,17 @@ def hooke_reciprocal_response(Omega, b=0.0):
     Omega = np.asarray(Omega, dtype=float)
     out = np.cos(Omega / np.sqrt(1.0 + 1j * b * Omega))
     return out[()] if out.ndim == 0 else out
+
+
+def continuum_reciprocal_response(column, Omega):
+    """Return the complex continuum R^{-1} of a column's law at Omega, or None without one.
+
+    Viscoelastic or undamped Hertz: the Bessel solution; Hooke with a constant dashpot or
+    none: the trigonometric one. Laws whose damping varies with depth have no closed form.
+    """
+    law = column.contact_law
+    if law.elastic == "hertz" and law.damping in ("none", "viscoelastic"):
+        return reciprocal_response(Omega, column.b)
+    if law.elastic == "hooke" and law.damping_exponent in (None, 0.0):
+        return hooke_reciprocal_response(Omega, law.c_pair / (law.k_pair * column.time_scale))
+    return None

@@ -75,7 +75,7 @@ def _law_words(scene: Scene) -> dict:
         if law.elastic != elastic or law.damping not in models:
             raise ValueError(f"pair_style {style} expresses only the {elastic} law with "
                              f"{' or '.join(models)} damping, not {law.name}")  # fmt: skip
-    if law.damping == "custom":
+    if law.damped and law.damping not in DAMPING:
         raise ValueError(f"LAMMPS has no damping model for the law {law.name}")
     damping = f" damping {DAMPING[law.damping]}" if law.damped else ""
     return {"normal": law.elastic, "damping": damping,
@@ -159,7 +159,8 @@ def render(scene: Scene, workdir: Path) -> Deck:
     }  # fmt: skip
     values.update({k: _number(v) for k, v in lammps_coefficients(scene).items()})
     values.update(words)
-    values["gamma_wall_classic"] = values["gamma_wall"] if damped else "1e-300"
+    # the classic wall turns gamma_n = 0 into NaN (0/0 in this LAMMPS): 1e-300 is zero force
+    values["gamma_wall_classic"] = values["gamma_wall"] if float(values["gamma_wall"]) else "1e-300"
     if wall:
         values["wiggle_origin"] = str(wiggle_origin(scene, dt))
     flags = {"granular": pair_style(scene) == "granular", "damped": damped, "ramp": t_ramp > 0,
