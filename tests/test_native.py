@@ -24,6 +24,7 @@ from naive import naive_response, naive_run
 from scipy.optimize import brentq
 
 from beadcol.model import kernels
+from beadcol.model.collision import pade_restitution
 from beadcol.model.params import Column, Drive
 from beadcol.model.solver import HERTZ_TIME, ColumnState, Run, impact_speed, simulate, time_step
 
@@ -46,22 +47,6 @@ TRAJ_TOL = 1e-12
 V_TOL = 1e-11
 RESPONSE_TOL = 1e-10  # measured <= 1.2e-12 (reciprocal response), 2e-12 rad (phase)
 DAMPINGS = ("undamped", "clipped", "unclipped")
-
-
-def pade_restitution(beta_star: float) -> float:
-    """Mueller & Poeschel (2011) Pade form of the clipped BSHP restitution (MODEL.md s. 6)."""
-    s = math.sqrt(beta_star)
-    num = 1.0 + 1.07232 * s + 0.574198 * s**2 + 0.141552 * s**3
-    den = (
-        1.0
-        + 1.07232 * s
-        + 1.72765 * s**2
-        + 1.37842 * s**3
-        + 1.19449 * s**4
-        + 0.467273 * s**5
-        + 0.235585 * s**6
-    )
-    return num / den
 
 
 def alpha_for_beta_star(beta_star: float, prefactor: float, m_eff: float, v: float) -> float:

@@ -204,11 +204,11 @@ def cmd_report(args) -> int:
     return EXIT_OK
 
 
-STUDIES = ("precision", "stability", "speed")
+STUDIES = ("precision", "stability", "speed", "collisions")
 
 
 def cmd_bench(args) -> int:
-    """Run the error-against-run-time, stability and speed studies (CSV, PNG into --out)."""
+    """Run the precision, stability, speed and collision studies (CSV, PNG into --out)."""
     out = Path(args.out)
     probe_folder(out, "--out")
     for study in args.only or STUDIES:
@@ -221,10 +221,14 @@ def cmd_bench(args) -> int:
             from beadcol.studies.stability import run_suite
 
             run_suite(out, quick=args.quick)
-        else:
+        elif study == "speed":
             from beadcol.studies.speed import run_speed
 
             run_speed(out, quick=args.quick)
+        else:
+            from beadcol.studies.collisions import run_collisions
+
+            run_collisions(out, quick=args.quick)
     say(f"wrote the studies into {out}")
     return EXIT_OK
 

@@ -446,6 +446,21 @@ def _contact_column(col: _Reader, contact: _Reader, n: int, density: float, grav
     size = col.one_of(("radius", "length"))
     value = col.number(size, positive=True)
     radius = value if size == "radius" else params.radius_from_length(n, value, convention)
+    law = _law(contact, radius, density)
+    elastic, damping = law.elastic, law.damping
+    mu = law.k_pair / math.sqrt(radius)  # the continuum scales (Omega) of the equivalent Hertz law
+    alpha = law.c_pair / math.sqrt(radius) if damping == "viscoelastic" else 0.0
+    return Column(n, radius, density, mu, alpha if elastic == "hertz" else 0.0, gravity, clip,
+                  convention, law)  # fmt: skip
+
+
+def contact_law(table: dict, radius: float, density: float, source: str) -> params.ContactLaw:
+    """Return the contact law of a [contact] table for beads of radius (m) and density."""
+    return _law(_Reader(source, "contact", table), radius, density)
+
+
+def _law(contact: _Reader, radius: float, density: float) -> params.ContactLaw:
+    """Read a [contact] section into its law (each law and damping model: its own keys)."""
     mass = 4.0 / 3.0 * math.pi * radius**3 * density
     elastic = contact.choice("law", tuple(LAW_KEYS), "hertz")
     damping = contact.choice("damping", laws.DAMPING_MODELS, "none")
@@ -475,11 +490,7 @@ def _contact_column(col: _Reader, contact: _Reader, n: int, density: float, grav
             contact.fail("restitution", f"must lie in (0, 1], got {value!r}")
     elif wanted is not None:
         value = contact.number(wanted, nonnegative=True)
-    law = laws.contact_law(elastic, k_pair, k_wall, damping, value, mass, radius)
-    mu = k_pair / math.sqrt(radius)  # the continuum scales (Omega) of the equivalent Hertz law
-    alpha = law.c_pair / math.sqrt(radius) if damping == "viscoelastic" else 0.0
-    return Column(n, radius, density, mu, alpha if elastic == "hertz" else 0.0, gravity, clip,
-                  convention, law)  # fmt: skip
+    return laws.contact_law(elastic, k_pair, k_wall, damping, value, mass, radius)
 
 
 def _poisson(contact: _Reader, key: str, default: float | None) -> float:

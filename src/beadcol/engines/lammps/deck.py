@@ -47,9 +47,13 @@ def lammps_coefficients(scene: Scene) -> dict:
     take the same k and eta0 (gran/hertz/history as viscoelastic hertz, gran/hooke and
     gran/hooke/history as mass_velocity hooke).
     """
-    col = scene.column
+    return coefficients(scene.column, scene.drive.kind)
+
+
+def coefficients(col, drive_kind: str) -> dict:
+    """LAMMPS' coefficients of a column's contact law (see ``lammps_coefficients``)."""
     law = col.contact_law
-    k, c = col.contact_coefficients(scene.drive.kind)
+    k, c = col.contact_coefficients(drive_kind)
     m, r = col.mass, col.radius
     out = {}
     for name, k_contact, c_contact, r_eff, m_eff in (("pair", k[-1], c[-1], r / 2, m / 2),
@@ -69,7 +73,11 @@ def lammps_coefficients(scene: Scene) -> dict:
 
 def _law_words(scene: Scene) -> dict:
     """Return the deck's words for the law; refuse a law the pair style lacks."""
-    law, style = scene.column.contact_law, pair_style(scene)
+    return law_words(scene.column.contact_law, pair_style(scene))
+
+
+def law_words(law, style: str) -> dict:
+    """Return the deck's words for a contact law under a pair style (ValueError: it lacks it)."""
     if style in CLASSIC:
         elastic, models = CLASSIC[style]
         if law.elastic != elastic or law.damping not in models:
