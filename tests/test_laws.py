@@ -117,3 +117,19 @@ def test_hooke_discrete_response_converges_to_the_trigonometric_continuum(cd):
     orders = np.log(np.array(errors[:-1]) / np.array(errors[1:])) / np.log(4.0)
     assert np.all(np.abs(orders - 1.0) < 0.05)
     assert errors[-1] < 2e-3
+
+
+def test_the_law_table(tmp_path):
+    """``beadcol bench --only laws --quick``: every law on LAMMPS to round-off, native to the
+    linear response once extrapolated, the continuum approached as 1/N where it exists."""
+    from beadcol.studies.laws import run_laws
+
+    table = run_laws(tmp_path, quick=True)
+    assert len(table) == 10  # every law of data/studies/laws.toml, on the bead drive
+    assert (table.lammps_status == "ok").all()
+    assert table.lammps_relative_difference.abs().max() < 1e-9
+    assert table.lammps_trajectory_over_A0.max() < 1e-6
+    assert table.linear_error_extrapolated.abs().max() < 1e-5
+    closed = table[table.continuum == "closed form"]
+    assert len(closed) == 5
+    assert closed.continuum_order.between(0.95, 1.05).all()

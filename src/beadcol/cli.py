@@ -204,11 +204,11 @@ def cmd_report(args) -> int:
     return EXIT_OK
 
 
-STUDIES = ("precision", "stability", "speed", "collisions")
+STUDIES = ("precision", "stability", "speed", "collisions", "laws")
 
 
 def cmd_bench(args) -> int:
-    """Run the precision, stability, speed and collision studies (CSV, PNG into --out)."""
+    """Run the studies (precision, stability, speed, collisions, laws) into --out."""
     out = Path(args.out)
     probe_folder(out, "--out")
     for study in args.only or STUDIES:
@@ -225,10 +225,14 @@ def cmd_bench(args) -> int:
             from beadcol.studies.speed import run_speed
 
             run_speed(out, quick=args.quick)
-        else:
+        elif study == "collisions":
             from beadcol.studies.collisions import run_collisions
 
             run_collisions(out, quick=args.quick)
+        else:
+            from beadcol.studies.laws import run_laws
+
+            run_laws(out, quick=args.quick)
     say(f"wrote the studies into {out}")
     return EXIT_OK
 

@@ -33,8 +33,8 @@ class BesselEngine(Engine):
         rinv = theory.continuum_reciprocal_response(scene.column, scene.Omega)
         if rinv is None:
             law = scene.column.contact_law.name
-            return self.failed(row, f"no closed-form continuum theory of the law {law}: "
-                               "its damping varies with depth")  # fmt: skip
+            return self.failed(row, f"no closed-form continuum theory of the law {law} (only "
+                               "for viscoelastic Hertz and a uniform Hooke column)")  # fmt: skip
         rinv = complex(rinv)
         row["reciprocal_response"], row["response_phase"] = abs(rinv), -float(np.angle(rinv))
         row["wall_time_s"] = time.perf_counter() - start
