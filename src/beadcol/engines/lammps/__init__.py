@@ -178,7 +178,8 @@ class LammpsEngine(Engine):
             z = recorded(lmp, "zrecord", deck.steps + 1)
             below = recorded(lmp, "zbelow", deck.steps + 1) if deck.below_id else None
         except Exception as err:  # noqa: BLE001 - a LAMMPS error is a failed row
-            return failed(f"LAMMPS: {_error_line(err, log)} (deck {deck.path})")
+            where = f"LAMMPS {row['engine_version']}"
+            return failed(f"{where}: {_error_line(err, log)} (deck {deck.path})")
         finally:
             if lmp is not None:
                 lmp.close()
