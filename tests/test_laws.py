@@ -130,6 +130,16 @@ def test_the_law_table(tmp_path):
     assert table.lammps_relative_difference.abs().max() < 1e-9
     assert table.lammps_trajectory_over_A0.max() < 1e-6
     assert table.linear_error_extrapolated.abs().max() < 1e-5
-    closed = table[table.continuum == "closed form"]
-    assert len(closed) == 5
-    assert closed.continuum_order.between(0.95, 1.05).all()
+    assert (table.continuum == "closed form").sum() == 5  # the others: solved numerically
+    assert table.continuum_order.between(0.95, 1.05).all()
+
+
+@pytest.mark.parametrize("name", ["hertz", "hooke", "hooke-dashpot"])
+def test_the_numerical_continuum_solution_meets_the_closed_forms(name):
+    """The continuum equation integrated numerically (for laws without a closed form) gives
+    the Bessel and trigonometric solutions where they exist, to 1e-9."""
+    col = column(name, n=400, scale=400 / 8 if name.startswith("hooke") else 1.0)
+    for Omega in (0.5, 1.0, 2.0):
+        closed = complex(theory.continuum_reciprocal_response(col, Omega))
+        numerical = theory.numerical_reciprocal_response(col, Omega / col.time_scale)
+        assert abs(numerical / closed - 1.0) < 1e-9

@@ -48,8 +48,7 @@ def onset_row(scene, engine: str, tol: float, workdir) -> dict:
     start = time.perf_counter()
     h = linear.top_response(col, drv.kind, np.array([drv.omega]))[0]
     linear_gamma = 1.0 / abs(h)
-    continuum = theory.continuum_reciprocal_response(col, scene.Omega)
-    theory_gamma = math.nan if continuum is None else float(abs(continuum))
+    theory_gamma = float(abs(theory.continuum_reciprocal_response(col, scene.Omega)))
     cls = engines.get(engine)
     row = cls().row(scene)
     row.update(Gamma_c_linear=linear_gamma, Gamma_c_theory=theory_gamma, onset_tolerance=tol,

@@ -1,8 +1,8 @@
 """The bessel engine: the continuum theory of the column, in closed form where one exists.
 
 Viscoelastic (or undamped) Hertz: the Bessel solution of Poeschel and Schwager; Hooke with
-a constant dashpot (or undamped): the trigonometric solution of the uniform column. Other
-laws (damping growing with depth) have no closed form: a failed row says so.
+a constant dashpot (or undamped): the trigonometric solution of the uniform column; any
+other law: the continuum equation solved numerically (``theory.numerical_reciprocal_response``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ class BesselEngine(Engine):
     """The continuum limit of the linear column: R^-1(Omega) in closed form."""
 
     name = "bessel"
-    description = "continuum theory (Bessel for Hertz, trigonometric for Hooke) at Omega"
+    description = "continuum theory at Omega (Bessel, trigonometric, or solved numerically)"
     time_domain = False
     model = "continuum"
 
@@ -30,12 +30,7 @@ class BesselEngine(Engine):
         """R^-1 and phase at the scene's Omega (and b)."""
         row = self.row(scene)
         start = time.perf_counter()
-        rinv = theory.continuum_reciprocal_response(scene.column, scene.Omega)
-        if rinv is None:
-            law = scene.column.contact_law.name
-            return self.failed(row, f"no closed-form continuum theory of the law {law} (only "
-                               "for viscoelastic Hertz and a uniform Hooke column)")  # fmt: skip
-        rinv = complex(rinv)
+        rinv = complex(theory.continuum_reciprocal_response(scene.column, scene.Omega))
         row["reciprocal_response"], row["response_phase"] = abs(rinv), -float(np.angle(rinv))
         row["wall_time_s"] = time.perf_counter() - start
         return Outcome(linear_criterion(row), None)

@@ -227,15 +227,60 @@ def hooke_reciprocal_response(Omega, b=0.0):
     return out[()] if out.ndim == 0 else out
 
 
-def continuum_reciprocal_response(column, Omega):
-    """Return the complex continuum R^{-1} of a column's law at Omega, or None without one.
+def numerical_reciprocal_response(column, omega: float) -> complex:
+    """Return R^{-1} = U(bottom) / U(top) of the continuum column of any law, solved numerically.
 
-    Viscoelastic or undamped Hertz: the Bessel solution; Hooke with a constant dashpot or
-    none: the trigonometric one. Laws whose damping varies with depth have no closed form.
+    The linearised column as a continuum along the depth s from the free top: line density
+    rho = m / (2R), load P(s) = rho g s, axial stiffness EA = 2R s(P) and viscosity
+    DA = 2R d(P) from the contact law's stiffness s = p k xi^(p-1) and damping d = c xi^q at
+    the overlap xi = (P/k)^(1/p); -omega^2 rho U = (EA + i omega DA) U')'. Integrated from the
+    top (U = 1, force Q = 0; the series U = 1 - omega^2 rho / (EA/s)... started just below
+    it) to s = L as the first-order system U' = Q / (EA + i omega DA), Q' = -omega^2 rho U.
+    """
+    from scipy.integrate import solve_ivp
+
+    law = column.contact_law
+    p, q = law.exponent, law.damping_exponent
+    k, c = law.k_pair, law.c_pair
+    two_r = 2.0 * column.radius
+    rho = column.mass / two_r
+    g = column.gravity
+    length = column.length
+
+    def modulus(s):
+        xi = (rho * g * s / k) ** (1.0 / p)
+        stiffness = p * k * xi ** (p - 1.0)
+        damping = 0.0 if q is None else c * xi**q
+        return two_r * (stiffness + 1j * omega * damping)
+
+    def rhs(s, y):
+        u = y[0] + 1j * y[1]
+        force = y[2] + 1j * y[3]
+        du = force / modulus(s)
+        dq = -(omega**2) * rho * u
+        return [du.real, du.imag, dq.real, dq.imag]
+
+    s0 = 1e-9 * length  # near the top U = 1 - omega^2 rho int_0^s s' / EA(s') ds'
+    u0 = 1.0 - omega**2 * rho * s0 * s0 / (2.0 * modulus(s0)) * (1.0 + (p - 1.0) / p)
+    y0 = [u0.real, u0.imag, -(omega**2) * rho * s0, 0.0]
+    sol = solve_ivp(rhs, (s0, length), y0, method="DOP853", rtol=1e-11, atol=1e-14)
+    if not sol.success:
+        raise RuntimeError(f"the continuum equation did not integrate: {sol.message}")
+    return complex(sol.y[0, -1], sol.y[1, -1])
+
+
+def continuum_reciprocal_response(column, Omega):
+    """Return the complex continuum R^{-1} of a column's law at Omega.
+
+    Closed forms where they exist: the Bessel solution for viscoelastic or undamped Hertz, the
+    trigonometric one for Hooke with a constant dashpot or none; else the numerical solution
+    of the continuum equation (``numerical_reciprocal_response``).
     """
     law = column.contact_law
     if law.elastic == "hertz" and law.damping in ("none", "viscoelastic"):
         return reciprocal_response(Omega, column.b)
     if law.elastic == "hooke" and law.damping_exponent in (None, 0.0):
         return hooke_reciprocal_response(Omega, law.c_pair / (law.k_pair * column.time_scale))
-    return None
+    omegas = np.atleast_1d(np.asarray(Omega, dtype=float)) / column.time_scale
+    out = np.array([numerical_reciprocal_response(column, w) for w in omegas])
+    return out[0] if np.ndim(Omega) == 0 else out

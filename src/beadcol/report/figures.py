@@ -224,8 +224,9 @@ def response_panel(ax, rows: pd.DataFrame, colours: dict, engines=None,
         ax.plot(Omega, 1 / np.abs(h), "-", lw=0.8, color=colours.get(_b_key(column.b), "C0"),
                 label=f"discrete linear, N = {column.n_beads}, {kind} drive")  # fmt: skip
     elif not (paper and discrete_lines(ax, Omega, _ok(rows), colours)):
-        linear_rows = set(rows.loc[rows.model == "linear", "engine"])
-        engines = (*engines, *[e for e in engines_of(rows) if e in linear_rows - set(engines)])
+        models = ("linear",) if paper else ("linear", "continuum")  # their rows as points
+        response = set(rows.loc[rows.model.isin(models), "engine"])
+        engines = (*engines, *[e for e in engines_of(rows) if e in response - set(engines)])
     if not engine_points(ax, rows, "reciprocal_response", colours, engines, label=label):
         _no_data(ax, f"points of {', '.join(engines)}")
     ax.axhline(1.0, color="0.6", lw=0.8)

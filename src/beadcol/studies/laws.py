@@ -92,7 +92,7 @@ def continuum_columns(settings: dict, contact: dict, kind: str, workdir: Path) -
         scene = scene_from_dict(scene_data(settings, stiffer, kind, n), "laws")
         theory, _ = run_engine(settings["continuum"], scene, workdir)
         if theory["status"] != "ok":
-            return {"continuum": f"none: {theory['message']}"}
+            return {"continuum": f"failed: {theory['message']}"}
         discrete, _ = run_engine(settings["linear"], scene, workdir)
         error = abs(_relative(discrete["reciprocal_response"], theory["reciprocal_response"]))
         errors.append(error)
@@ -100,9 +100,17 @@ def continuum_columns(settings: dict, contact: dict, kind: str, workdir: Path) -
     sizes = settings["sizes"]
     pairs = zip(errors, errors[1:], sizes, sizes[1:], strict=False)
     orders = [math.log(a / b) / math.log(m / n) for a, b, n, m in pairs]
-    out["continuum"] = "closed form"
+    out["continuum"] = "closed form" if closed_form(scene.column) else "numerical"
     out["continuum_order"] = orders[-1] if orders else math.nan
     return out
+
+
+def closed_form(column) -> bool:
+    """Whether the continuum theory of the column's law is in closed form."""
+    law = column.contact_law
+    return (law.elastic == "hertz" and law.damping in ("none", "viscoelastic")) or (
+        law.elastic == "hooke" and law.damping_exponent in (None, 0.0)
+    )
 
 
 def run_laws(out_dir, quick: bool = False) -> pd.DataFrame:
