@@ -125,12 +125,17 @@ def test_the_law_table(tmp_path):
     from beadcol.studies.laws import run_laws
 
     table = run_laws(tmp_path, quick=True)
-    assert len(table) == 10  # every law of data/studies/laws.toml, on the bead drive
-    assert (table.lammps_status == "ok").all()
-    assert table.lammps_relative_difference.abs().max() < 1e-9
-    assert table.lammps_trajectory_over_A0.max() < 1e-6
+    assert len(table) == 11  # every law of data/studies/laws.toml, on the bead drive
+    for variant in ("", "clipped_"):
+        assert (table[f"lammps_{variant}status"] == "ok").all()
+        assert table[f"lammps_{variant}relative_difference"].abs().max() < 1e-9
+        assert table[f"lammps_{variant}trajectory_over_A0"].max() < 1e-6
+    assert table.clipped_separated.all()  # the top contact opens
+    classic = table.dropna(subset=["lammps_classic_status"])
+    assert len(classic) == 4
+    assert classic.lammps_classic_relative_difference.abs().max() < 1e-9
     assert table.linear_error_extrapolated.abs().max() < 1e-5
-    assert (table.continuum == "closed form").sum() == 5  # the others: solved numerically
+    assert (table.continuum == "closed form").sum() == 6  # the others: solved numerically
     assert table.continuum_order.between(0.95, 1.05).all()
 
 

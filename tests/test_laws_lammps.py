@@ -31,7 +31,7 @@ CASES = [(law, damping) for law in ("hertz", "hooke") for damping in DAMPINGS]
 
 def scene(law, damping, kind="bead", clip=False, style="granular", strong=False, **contact):
     """A 10-bead column driven at 0.4 of its first resonance, with an amplitude of 1 % of the
-    top contact's rest overlap (strong: 3 times it, so that the top contact opens)."""
+    top contact's rest overlap (strong: at twice the resonance and Gamma = 2.5)."""
     data = {
         "column": {"n_beads": 10, "radius": 1e-3, "density": 2500.0, "clip_attractive": clip},
         "contact": (HERTZ if law == "hertz" else HOOKE) | {"damping": damping}
@@ -41,8 +41,13 @@ def scene(law, damping, kind="bead", clip=False, style="granular", strong=False,
         "measure": {"trajectory": True}, "lammps": {"pair_style": style},
     }  # fmt: skip
     col = scene_from_dict(data).column
-    data["drive"]["omega"] = 0.4 * linear.eigenfrequencies(col, kind, 1)[0]
-    data["drive"]["amplitude"] = (3.0 if strong else 0.01) * col.rest_overlaps(kind)[-1]
+    first = linear.eigenfrequencies(col, kind, 1)[0]
+    if strong:  # at twice the first resonance and Gamma = 2.5: the top contact opens
+        data["drive"]["omega"] = 2.0 * first
+        data["drive"]["amplitude"] = 2.5 * col.gravity / data["drive"]["omega"] ** 2
+    else:
+        data["drive"]["omega"] = 0.4 * first
+        data["drive"]["amplitude"] = 0.01 * col.rest_overlaps(kind)[-1]
     return scene_from_dict(data)
 
 
@@ -61,6 +66,7 @@ def test_native_matches_lammps(tmp_path, law, damping, kind, clip):
     sc = scene(law, damping, kind, clip, strong=clip)
     native, lammps, trajectory = both(sc, tmp_path)
     assert native["contact_law"] == f"{law}/{damping}"
+    assert native["separated"] == clip  # the strong drive opens the top contact
     rel = abs(native["reciprocal_response"] / lammps["reciprocal_response"] - 1.0)
     assert rel <= 1e-9
     assert trajectory <= 1e-6

@@ -279,6 +279,14 @@ def cmd_copy(args) -> int:
     return EXIT_OK
 
 
+def _execution(p) -> None:
+    """Add the options of running a campaign: workers, scheduler, versions."""
+    p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", help="address of a Dask scheduler (tcp://host:8786)")
+    p.add_argument("--new-versions", action="store_true",
+                   help="resume a folder made with other versions (rows keep theirs)")  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of every command."""
     parser = _Parser(prog="beadcol", description=__doc__)
@@ -298,14 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="run a campaign (resumable: only missing cases run)")
     p.add_argument("campaign", help="a campaign file, or the name of a shipped campaign")
     p.add_argument("--out", required=True, help="results folder")
-    p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
-    p.add_argument("--scheduler", help="address of a Dask scheduler (tcp://host:8786)")
+    _execution(p)
     p.add_argument("--retry-failed", action="store_true", help="rerun the failed cases too")
-    p.add_argument(
-        "--new-versions",
-        action="store_true",
-        help="resume a folder made with other versions (rows record their own)",
-    )
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("check", help="verify a campaign folder: every case once, valid, tables")
     p.add_argument("folder")
@@ -321,16 +323,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", help="with --update: the reference engine (default: the "
                    "campaign's only external engine)")  # fmt: skip
     p.add_argument("--out", help="results folder (default regress_NAME)")
-    p.add_argument("--workers", type=int)
-    p.add_argument("--scheduler")
+    _execution(p)
     p.add_argument("--update", action="store_true", help="write the baseline from this run")
-    p.add_argument(
-        "--new-versions",
-        action="store_true",
-        help="resume a folder made with other versions (rows record their own)",
-    )
     p.set_defaults(func=cmd_regress)
-    p = sub.add_parser("bench", help="error against run time, stability suite, speed")
+    p = sub.add_parser("bench", help="precision, stability, speed, collisions, contact laws")
     p.add_argument("--out", default="results/bench", help="output folder")
     p.add_argument("--quick", action="store_true", help="small sizes (a smoke run)")
     p.add_argument("--only", action="append", choices=STUDIES, help="run only this study")

@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from beadcol.engines import run_engine, scene_from_dict
+from beadcol.engines import option_sections, run_engine, scene_from_dict
 from beadcol.model import linear
 from beadcol.model.solver import time_step
+from beadcol.scene import apply_setting
 from beadcol.studies import files
 from beadcol.tables import write_table
 
@@ -48,22 +49,13 @@ def law_row(settings: dict, name: str, contact: dict, kind: str, workdir: Path) 
     data = scene_data(settings, contact, kind, settings["n_beads"])
     scene = scene_from_dict(copy.deepcopy(data), f"laws: law.{name}")
     row = {"law": name, "contact_law": scene.column.contact_law.name, "drive_kind": kind}
-    reference, *external = settings["engines"]
-    short = copy.deepcopy(data)
-    short["run"] = {"transient_periods": 2, "periods": 4}
-    short["measure"] = {"trajectory": True}
-    twin = scene_from_dict(short, "laws")
-    ref_row, ref_z = run_engine(reference, twin, workdir)
-    for engine in external:
-        other, z = run_engine(engine, twin, workdir)
-        ok = other["status"] == "ok" and ref_row["status"] == "ok"
-        row[f"{engine}_status"] = other["status"] if ok else f"failed: {other['message']}"
-        row[f"{engine}_relative_difference"] = (
-            _relative(other["reciprocal_response"], ref_row["reciprocal_response"]) if ok
-            else math.nan)  # fmt: skip
-        row[f"{engine}_trajectory_over_A0"] = (
-            float(np.max(np.abs(z - ref_z))) / twin.drive.amplitude if ok else math.nan
-        )
+    reference = settings["engines"][0]
+    row.update(twin_columns(settings, data, "", {}, {}, workdir))
+    for variant in settings.get("variant", []):
+        settings_of_law = variant.get("by_law", {}).get(row["contact_law"], variant.get("set"))
+        if settings_of_law is not None:
+            row.update(twin_columns(settings, data, f"{variant['name']}_", settings_of_law,
+                                    variant, workdir))  # fmt: skip
     exact_row, _ = run_engine(settings["linear"], scene, workdir)
     exact = exact_row["reciprocal_response"]
     dt = time_step(scene.column, scene.drive, scene.run)[0]
@@ -78,6 +70,41 @@ def law_row(settings: dict, name: str, contact: dict, kind: str, workdir: Path) 
     row["linear_error_extrapolated"] = _relative(2 * values[1] - values[0], exact)
     row.update(continuum_columns(settings, contact, kind, workdir))
     return row
+
+
+def twin_columns(settings: dict, data: dict, prefix: str, changes: dict, variant: dict,
+                 workdir: Path) -> dict:  # fmt: skip
+    """Return the external engines against the reference on a short run of the scene.
+
+    changes: dotted scene keys; variant: ``omega_factor`` (the drive at that many first
+    eigenfrequencies) and ``Gamma`` (its peak acceleration over g).
+    """
+    short = copy.deepcopy(data)
+    short["run"] = {"transient_periods": 2, "periods": 4}
+    short["measure"] = {"trajectory": True}
+    if "omega_factor" in variant:
+        col = scene_from_dict(copy.deepcopy(data), "laws").column
+        omega = variant["omega_factor"] * linear.eigenfrequencies(col, data["drive"]["kind"], 1)[0]
+        short["drive"]["omega"] = omega
+        short["drive"]["amplitude"] = variant["Gamma"] * col.gravity / omega**2
+    for key, value in changes.items():
+        apply_setting(short, key, value, "laws", replace_forms=True, sections=option_sections())
+    twin = scene_from_dict(short, "laws")
+    reference, *external = settings["engines"]
+    ref_row, ref_z = run_engine(reference, twin, workdir)
+    out = {f"{prefix}separated": bool(ref_row["separated"])}
+    for engine in external:
+        other, z = run_engine(engine, twin, workdir)
+        ok = other["status"] == "ok" and ref_row["status"] == "ok"
+        why = other["message"] or ref_row["message"]
+        out[f"{engine}_{prefix}status"] = "ok" if ok else f"failed: {why}"
+        out[f"{engine}_{prefix}relative_difference"] = (
+            _relative(other["reciprocal_response"], ref_row["reciprocal_response"]) if ok
+            else math.nan)  # fmt: skip
+        out[f"{engine}_{prefix}trajectory_over_A0"] = (
+            float(np.max(np.abs(z - ref_z))) / twin.drive.amplitude if ok else math.nan
+        )
+    return out
 
 
 def continuum_columns(settings: dict, contact: dict, kind: str, workdir: Path) -> dict:
