@@ -4,7 +4,7 @@ VENV ?= .venv
 PYTHON ?= python3
 BIN = $(VENV)/bin
 
-.PHONY: setup validate test bench lint check-wheel
+.PHONY: setup validate test bench lint check-wheel optional-codes
 
 $(BIN)/beadcol: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,11 @@ lint: setup
 
 test: lint
 	$(BIN)/python -m pytest -q
+
+# The other DEM codes from Debian that tests use when present (CI requires them); needs root.
+optional-codes:
+	command -v lmp >/dev/null || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y -qq --no-install-recommends lammps; }
 
 # The wheel, installed into a fresh environment and run from an empty folder.
 check-wheel:

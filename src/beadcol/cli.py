@@ -290,6 +290,9 @@ def _execution(p) -> None:
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of every command."""
     parser = _Parser(prog="beadcol", description=__doc__)
+    parser.add_argument(
+        "--engines", metavar="FILE", help="an engines file naming more engines (LAMMPS executables)"
+    )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("run", help="run one scene on one or more engines")
     p.add_argument("scene", help="a scene file, or the name of a shipped scene")
@@ -346,6 +349,8 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command; every failure ends as one line on standard error and an exit code."""
     args = build_parser().parse_args(argv)
     try:
+        if args.engines:
+            _engines_file(args.engines)
         return args.func(args)
     except (SceneError, OutputError) as err:
         return _fail(str(err), EXIT_INPUT)
@@ -358,6 +363,17 @@ def main(argv: list[str] | None = None) -> int:
         return _fail("interrupted; finished cases are kept (rerun to resume)", EXIT_INTERRUPTED)
     except Exception as err:  # noqa: BLE001 - never a traceback
         return _fail(f"internal error: {type(err).__name__}: {err}", EXIT_CHECK)
+
+
+def _engines_file(text: str) -> None:
+    """Name the engines file for this process and its workers; check it first."""
+    from beadcol.engines.registry import ENGINES_FILE, configured
+
+    path = Path(text).resolve()
+    if not path.is_file():
+        raise SceneError(f"--engines: {text}: no such file")
+    os.environ[ENGINES_FILE] = str(path)
+    configured()
 
 
 def _fail(message: str, code: int) -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import os
 from functools import cache
 from importlib import metadata
 
@@ -49,10 +50,26 @@ def _plugins() -> dict[str, str]:
     return {ep.name: ep.value for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
 
 
+ENGINES_FILE = "BEADCOL_ENGINES"  # environment variable: the engines file (named commands)
+
+
+@cache
+def _configured(path: str) -> dict[str, type[Engine]]:
+    from beadcol.engines.lammps.executable import load
+
+    return load(path) if path else {}
+
+
+def configured() -> dict[str, type[Engine]]:
+    """Return the engines named in the engines file (``BEADCOL_ENGINES``), by name."""
+    return _configured(os.environ.get(ENGINES_FILE, ""))
+
+
 def names() -> list[str]:
-    """Every engine name: built-ins, then plug-ins, then classes registered from Python."""
+    """Every engine name: built-ins, plug-ins, the engines file's, classes from Python."""
     out = list(BUILTIN)
     out += [n for n in _plugins() if n not in out]
+    out += [n for n in configured() if n not in out]
     return out + [n for n in _registered if n not in out]
 
 
@@ -76,6 +93,8 @@ def _by_name(name: str) -> type[Engine]:
         return _load(BUILTIN[name], "engine")
     if name in _plugins():
         return _load(_plugins()[name], f"entry point {ENTRY_POINT_GROUP}")
+    if name in configured():
+        return configured()[name]
     if ":" in name:  # "module:class" of an engine a worker process has not registered
         return register(_load(name, "engine"))
     raise SceneError(f"--engine: unknown engine {name!r} (known: {', '.join(names())})")
@@ -93,7 +112,7 @@ def get(engine: str | type[Engine]) -> type[Engine]:
 def path_of(engine: str | type[Engine]) -> str:
     """Return what a fresh process needs to find the engine: its name, or "module:class"."""
     cls = get(engine)
-    if cls.name in BUILTIN or cls.name in _plugins():
+    if cls.name in BUILTIN or cls.name in _plugins() or cls.name in configured():
         return cls.name
     return f"{cls.__module__}:{cls.__qualname__}"
 

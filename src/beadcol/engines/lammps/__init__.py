@@ -153,37 +153,50 @@ class LammpsEngine(Engine):
         styles = lammps_info()["styles"]
         return [f"{style:24} {'yes' if ok else 'MISSING'}" for style, ok in styles.items()]
 
+    record = "memory"  # how the deck records the top bead (see deck.render)
+
     def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
         """One row, and the top bead's z(t) when the scene asks for it."""
         row = self.row(scene)
         row["pair_style"] = self.options_of(scene)["pair_style"]
         row["lammps_version"] = row["engine_version"] = self.version()
         start = time.perf_counter()
-        workdir = Path(workdir) / f"lammps_{scene.scene_id}"
-        log = workdir / "log.lammps"
+        workdir = Path(workdir) / f"{self.name}_{scene.scene_id}"
 
         def failed(reason: str) -> Outcome:
             row["wall_time_s"] = time.perf_counter() - start
             return self.failed(row, reason)
 
         try:
-            deck = render(scene, workdir)
+            deck = render(scene, workdir, self.record)
         except ValueError as err:
             return failed(str(err))
         row["dt"], row["steps"] = deck.dt, deck.steps
+        try:
+            z, below = self.simulate(deck, workdir / "log.lammps")
+        except Exception as err:  # noqa: BLE001 - a LAMMPS error is a failed row
+            where = f"LAMMPS {row['engine_version']}"
+            return failed(f"{where}: {' '.join(str(err).split())} (deck {deck.path})")
+        row["wall_time_s"] = time.perf_counter() - start
+        return self.measure(row, scene, deck, z, below)
+
+    def simulate(self, deck: Deck, log: Path) -> tuple[np.ndarray, np.ndarray | None]:
+        """Run the deck in this process; the recorded top heights (and the bead's below)."""
         lmp = None
         try:
             lmp = open_deck(deck, log)
             lmp.command(deck.run)
             z = recorded(lmp, "zrecord", deck.steps + 1)
             below = recorded(lmp, "zbelow", deck.steps + 1) if deck.below_id else None
-        except Exception as err:  # noqa: BLE001 - a LAMMPS error is a failed row
-            where = f"LAMMPS {row['engine_version']}"
-            return failed(f"{where}: {_error_line(err, log)} (deck {deck.path})")
+        except Exception as err:
+            raise RuntimeError(_error_line(err, log)) from None
         finally:
             if lmp is not None:
                 lmp.close()
-        row["wall_time_s"] = time.perf_counter() - start
+        return z, below
+
+    def measure(self, row, scene: Scene, deck: Deck, z, below) -> Outcome:
+        """Measure the recorded heights as the native engine is measured."""
         if not np.all(np.isfinite(z)):
             return self.failed(row, f"LAMMPS: non-finite positions (deck {deck.path})")
         col, drv, run = scene.column, scene.drive, scene.run

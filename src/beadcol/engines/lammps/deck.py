@@ -108,6 +108,8 @@ class Deck:
     first_measured: int
     dt: float
     below_id: int  # atom below the top bead, 0 for the wall
+    z_start_top: float = 0.0  # the top bead's height in the data file (m)
+    z_start_below: float = 0.0  # and the bead's below it
 
 
 def wiggle_origin(scene: Scene, dt: float) -> int:
@@ -122,8 +124,12 @@ def wiggle_origin(scene: Scene, dt: float) -> int:
     return (-steps) % per_period
 
 
-def render(scene: Scene, workdir: Path) -> Deck:
-    """Write the scene's data file and deck into workdir."""
+def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
+    """Write the scene's data file and deck into workdir.
+
+    record: "memory" (``fix vector``, read through the Python module) or "file" (``fix
+    print`` of 17 digits into ``top.txt``, for an executable).
+    """
     col, drv, run = scene.column, scene.drive, scene.run
     workdir = Path(workdir).resolve()
     if not SAFE_PATH.match(str(workdir)):
@@ -174,12 +180,15 @@ def render(scene: Scene, workdir: Path) -> Deck:
     flags = {"granular": pair_style(scene) == "granular", "damped": damped, "ramp": t_ramp > 0,
              "below": run.separation and atoms.size > 1}  # fmt: skip
     flags["classic"] = not flags["granular"]
+    flags["memory"], flags["file"] = record == "memory", record == "file"
+    values["record_file"] = str(workdir / "top.txt")
     text = _fill(TEMPLATES / ("wall_column.lmp" if wall else "bead_column.lmp"), flags, values)
     path = workdir / "in.lmp"
     path.write_text(text)
     setup, _, run_part = text.partition("# --- run ---\n")
     below = atoms.size - 1 if flags["below"] else 0
-    return Deck(setup, run_part.strip(), path, data_path, n_end, n_trans, dt, below)
+    return Deck(setup, run_part.strip(), path, data_path, n_end, n_trans, dt, below,
+                float(atoms[-1]), float(atoms[-2]) if atoms.size > 1 else 0.0)  # fmt: skip
 
 
 def _fill(template: Path, flags: dict, values: dict) -> str:

@@ -1,0 +1,145 @@
+"""LAMMPS executables as engines: the LAMMPS a user has (any build, any version, MPI).
+
+Each is named in an engines file (``beadcol --engines FILE``, or the environment variable
+``BEADCOL_ENGINES``)::
+
+    [engine.lmp2021]
+    kind = "lammps-executable"
+    command = ["lmp"]                 # or ["mpirun", "--allow-run-as-root", "-np", "2", "lmp"]
+    timeout_s = 600                   # optional
+
+It renders the in-process engine's templates, recording the top bead with ``fix print`` to
+a file at 17 digits, runs the command on the deck in its own folder, and measures the heights
+with the same code. Its version is read from the executable's own output.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import time
+from datetime import datetime
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+from beadcol.engines.lammps import LammpsEngine
+from beadcol.engines.lammps.deck import Deck
+from beadcol.scene import SceneError
+
+KIND = "lammps-executable"
+KEYS = {"kind", "command", "timeout_s"}
+VERSION = re.compile(r"LAMMPS \((\d{1,2} \w{3} \d{4})")
+
+
+def version_of(text: str) -> str:
+    """Return the version date (YYYYMMDD) in LAMMPS' banner, or ''."""
+    found = VERSION.search(text)
+    if not found:
+        return ""
+    return datetime.strptime(found.group(1), "%d %b %Y").strftime("%Y%m%d")
+
+
+@cache
+def _probe(command: tuple[str, ...]) -> tuple[str, str]:
+    """Return (version, why it cannot run) of a LAMMPS command line, asked with ``-h``."""
+    try:
+        done = subprocess.run([*command, "-h"], capture_output=True, text=True, timeout=60,
+                              stdin=subprocess.DEVNULL)  # fmt: skip
+    except FileNotFoundError:
+        return "", f"{command[0]}: command not found"
+    except (OSError, subprocess.TimeoutExpired) as err:
+        return "", f"{' '.join(command)}: {err}"
+    text = done.stdout + done.stderr
+    banner = re.search(r"Large-scale Atomic/Molecular Massively Parallel Simulator - (.+)", text)
+    if not banner:
+        return "", f"{' '.join(command)}: not LAMMPS (no LAMMPS banner in its -h output)"
+    version = datetime.strptime(banner.group(1)[:11].strip(), "%d %b %Y").strftime("%Y%m%d")
+    missing = [s for s in ("granular", "wall/gran") if not re.search(rf"\b{re.escape(s)}\b", text)]
+    if missing:
+        return version, f"LAMMPS {version} at {command[0]} lacks {', '.join(missing)} (GRANULAR)"
+    return version, ""
+
+
+class LammpsExecutable(LammpsEngine):
+    """A LAMMPS executable, named in an engines file; subclassed once per named command."""
+
+    description = "a LAMMPS executable"
+    options = LammpsEngine.options
+    record = "file"
+    command: tuple[str, ...] = ()
+    timeout_s: float = 3600.0
+
+    @classmethod
+    def version(cls) -> str:
+        """Return the executable's version date, from its banner."""
+        return _probe(cls.command)[0]
+
+    @classmethod
+    def unavailable(cls) -> str:
+        """Why the command cannot run LAMMPS here ('' when it can)."""
+        return _probe(cls.command)[1]
+
+    @classmethod
+    def info(cls) -> list[str]:
+        """Return the command line."""
+        return [f"command: {' '.join(cls.command)}"]
+
+    def simulate(self, deck: Deck, log: Path) -> tuple[np.ndarray, np.ndarray | None]:
+        """Run the executable on the deck; the heights it printed."""
+        folder = deck.path.parent
+        record = folder / "top.txt"
+        record.unlink(missing_ok=True)
+        start = time.monotonic()
+        try:
+            done = subprocess.run([*self.command, "-in", deck.path.name, "-log", log.name],
+                                  cwd=folder, capture_output=True, text=True,
+                                  timeout=self.timeout_s, stdin=subprocess.DEVNULL)  # fmt: skip
+        except subprocess.TimeoutExpired:
+            raise RuntimeError(f"timed out after {time.monotonic() - start:.0f} s") from None
+        text = done.stdout + done.stderr
+        errors = [ln for ln in text.splitlines() if "ERROR" in ln]
+        if done.returncode != 0 or errors:
+            why = errors[-1] if errors else f"exit status {done.returncode}"
+            raise RuntimeError(why)
+        values = np.loadtxt(record, comments="#", ndmin=2)
+        if values.shape[0] == deck.steps:  # fix print starts at step 1: step 0 is the data file
+            first = np.array([[deck.z_start_top, deck.z_start_below]])[:, : values.shape[1]]
+            values = np.vstack([first, values])
+        if values.shape[0] != deck.steps + 1:
+            raise RuntimeError(f"recorded {values.shape[0]} samples, expected {deck.steps + 1}")
+        below = values[:, 1] if deck.below_id else None
+        return values[:, 0], below
+
+
+def load(path: str | Path) -> dict[str, type[LammpsExecutable]]:
+    """Read an engines file: name -> engine class (SceneError naming the file and key)."""
+    from beadcol.scene import read_toml
+
+    source = str(path)
+    data = read_toml(path)
+    table = data.get("engine")
+    if set(data) - {"engine"} or not isinstance(table, dict):
+        raise SceneError(f"{source}: must hold [engine.NAME] tables only")
+    out = {}
+    for name, spec in table.items():
+        where = f"{source}: engine.{name}"
+        if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]*", name):
+            raise SceneError(f"{where}: a name of letters, digits, '_' and '-'")
+        if not isinstance(spec, dict) or set(spec) - KEYS:
+            raise SceneError(f"{where}: allowed keys are {', '.join(sorted(KEYS))}")
+        if spec.get("kind") != KIND:
+            raise SceneError(f"{where}.kind: must be {KIND!r}, got {spec.get('kind')!r}")
+        command = spec.get("command")
+        if not (isinstance(command, list) and command and all(isinstance(c, str) and c
+                                                               for c in command)):  # fmt: skip
+            raise SceneError(f"{where}.command: must be a non-empty list of strings")
+        timeout = spec.get("timeout_s", 3600.0)
+        if isinstance(timeout, bool) or not isinstance(timeout, int | float) or timeout <= 0:
+            raise SceneError(f"{where}.timeout_s: must be a positive number of seconds")
+        out[name] = type(f"LammpsExecutable_{name}", (LammpsExecutable,), {
+            "name": name, "command": tuple(command), "timeout_s": float(timeout),
+            "description": f"LAMMPS executable: {' '.join(command)}",
+        })  # fmt: skip
+    return out

@@ -1,0 +1,103 @@
+"""LAMMPS executables as engines (an engines file naming command lines): Debian's ``lmp``.
+
+The deck is the in-process engine's, recording the top bead with ``fix print`` at 17
+digits; the same model and scheme, so native and the executable agree to round-off. On a
+machine without ``lmp`` these tests are skipped with the reason; in CI (CI set) ``lmp`` is
+installed by ``.ci/run`` and required.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import pytest
+from test_sweep import beadcol
+
+LMP = shutil.which("lmp")
+if LMP is None and not os.environ.get("CI"):
+    pytest.skip("no LAMMPS executable lmp (apt-get install --no-install-recommends lammps)",
+                allow_module_level=True)  # fmt: skip
+
+SHRINK = ["--set=column.n_beads=10", "--set=column.length=5.0",
+          "--set=run.transient_periods=2", "--set=run.periods=4"]  # fmt: skip
+ENGINES = """\
+[engine.lmp]
+kind = "lammps-executable"
+command = ["lmp"]
+timeout_s = 300
+
+[engine.missing]
+kind = "lammps-executable"
+command = ["no-such-lammps"]
+
+[engine.notlammps]
+kind = "lammps-executable"
+command = ["true"]
+"""
+
+
+@pytest.fixture
+def engines_file(tmp_path):
+    path = tmp_path / "engines.toml"
+    path.write_text(ENGINES)
+    return path
+
+
+def rows(path):
+    import csv
+
+    with open(path, newline="") as handle:
+        return {r["engine"]: r for r in csv.DictReader(handle)}
+
+
+@pytest.mark.parametrize("kind", ["bead", "wall"])
+@pytest.mark.parametrize("style", ["granular", "gran/hertz/history"])
+def test_debian_lmp_matches_native(tmp_path, engines_file, kind, style):
+    out = tmp_path / "r.csv"
+    done = beadcol("--engines", engines_file, "run", "paper", *SHRINK, f"--set=drive.kind={kind}",
+                   f"--set=lammps.pair_style={style}", "--set=column.b=0.03",
+                   "--engine", "native", "--engine", "lmp", "--out", out, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    found = rows(out)
+    lmp, native = found["lmp"], found["native"]
+    assert lmp["engine_version"].isdigit()
+    assert lmp["lammps_version"] == lmp["engine_version"]
+    rel = abs(float(lmp["reciprocal_response"]) / float(native["reciprocal_response"]) - 1)
+    assert rel < 1e-9
+
+
+def test_missing_or_wrong_commands_are_failed_rows(tmp_path, engines_file):
+    out = tmp_path / "r.csv"
+    done = beadcol("--engines", engines_file, "run", "paper", *SHRINK, "--engine", "missing",
+                   "--engine", "notlammps", "--out", out)  # fmt: skip
+    assert done.returncode == 1
+    found = rows(out)
+    assert "no-such-lammps: command not found" in found["missing"]["message"]
+    assert "not LAMMPS" in found["notlammps"]["message"]
+
+
+def test_a_model_the_version_lacks_is_a_failed_row_naming_it(tmp_path, engines_file):
+    """Debian's 29Sep2021 build has no coeff_restitution (issue 10's bad-input case)."""
+    scene = tmp_path / "s.toml"
+    scene.write_text(
+        '[column]\nn_beads = 5\nradius = 1e-3\ndensity = 2500.0\n'
+        '[contact]\nlaw = "hertz"\nyoung = 1e7\npoisson = 0.3\ndamping = "restitution"\n'
+        'restitution = 0.8\n[drive]\nkind = "bead"\nfrequency = 20.0\namplitude = 1e-8\n'
+        '[run]\ntransient_periods = 1\nperiods = 2\n'
+    )
+    out = tmp_path / "r.csv"
+    done = beadcol("--engines", engines_file, "run", scene, "--engine", "lmp", "--out", out)
+    assert done.returncode == 1
+    row = rows(out)["lmp"]
+    assert row["status"] == "failed"
+    assert row["message"].startswith(f"LAMMPS {row['engine_version']}: ERROR")
+
+
+def test_a_bad_engines_file_is_one_line(tmp_path):
+    bad = tmp_path / "engines.toml"
+    bad.write_text('[engine.x]\nkind = "lammps-executable"\ncommand = "lmp"\n')
+    done = beadcol("--engines", bad, "info")
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1
+    assert "engine.x.command" in done.stderr
