@@ -29,8 +29,8 @@ test: lint
 
 # The other DEM codes from Debian that tests use when present (CI requires them); needs root.
 optional-codes:
-	command -v lmp >/dev/null || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
-		apt-get install -y -qq --no-install-recommends lammps; }
+	command -v lmp >/dev/null && command -v mpirun >/dev/null || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+		apt-get install -y -qq --no-install-recommends lammps openmpi-bin; }
 
 # The wheel, installed into a fresh environment and run from an empty folder.
 check-wheel:

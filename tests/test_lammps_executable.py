@@ -81,10 +81,10 @@ def test_a_model_the_version_lacks_is_a_failed_row_naming_it(tmp_path, engines_f
     """Debian's 29Sep2021 build has no coeff_restitution (issue 10's bad-input case)."""
     scene = tmp_path / "s.toml"
     scene.write_text(
-        '[column]\nn_beads = 5\nradius = 1e-3\ndensity = 2500.0\n'
+        "[column]\nn_beads = 5\nradius = 1e-3\ndensity = 2500.0\n"
         '[contact]\nlaw = "hertz"\nyoung = 1e7\npoisson = 0.3\ndamping = "restitution"\n'
         'restitution = 0.8\n[drive]\nkind = "bead"\nfrequency = 20.0\namplitude = 1e-8\n'
-        '[run]\ntransient_periods = 1\nperiods = 2\n'
+        "[run]\ntransient_periods = 1\nperiods = 2\n"
     )
     out = tmp_path / "r.csv"
     done = beadcol("--engines", engines_file, "run", scene, "--engine", "lmp", "--out", out)
@@ -101,3 +101,22 @@ def test_a_bad_engines_file_is_one_line(tmp_path):
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1
     assert "engine.x.command" in done.stderr
+
+
+@pytest.mark.skipif(shutil.which("mpirun") is None and not os.environ.get("CI"),
+                    reason="no mpirun (apt-get install openmpi-bin)")  # fmt: skip
+def test_two_mpi_ranks_give_the_serial_result(tmp_path):
+    """``mpirun -np 2 lmp`` decomposes the column 1 x 1 x 2 and gives the serial value."""
+    path = tmp_path / "engines.toml"
+    path.write_text(
+        ENGINES + '\n[engine.mpi2]\nkind = "lammps-executable"\ncommand = '
+        '["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", "2", "lmp"]\n'
+    )
+    out = tmp_path / "r.csv"
+    done = beadcol("--engines", path, "run", "paper", *SHRINK, "--set=column.b=0.03",
+                   "--engine", "lmp", "--engine", "mpi2", "--out", out, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    found = rows(out)
+    assert found["mpi2"]["reciprocal_response"] == found["lmp"]["reciprocal_response"]
+    logs = list(tmp_path.glob("mpi2_*/log.lammps"))
+    assert "1 by 1 by 2 MPI processor grid" in logs[0].read_text()
