@@ -120,3 +120,22 @@ def test_two_mpi_ranks_give_the_serial_result(tmp_path):
     assert found["mpi2"]["reciprocal_response"] == found["lmp"]["reciprocal_response"]
     logs = list(tmp_path.glob("mpi2_*/log.lammps"))
     assert "1 by 1 by 2 MPI processor grid" in logs[0].read_text()
+
+
+def test_cross_version_regression_against_the_pypi_baseline(tmp_path, engines_file):
+    """Debian's 29Sep2021 lmp in the place of the PyPI 22Jul2025 module, on the shipped
+    regression campaign: what moves does so at round-off (the two releases order the Hertz
+    product differently), 6 of the 96 checks just above the baseline's 1e-12."""
+    import pandas as pd
+
+    out = tmp_path / "out"
+    done = beadcol("--engines", engines_file, "regress", "lammps_regression", "--baseline",
+                   "lammps_regression", "--against", "lmp", "--out", out, "--workers", 2,
+                   timeout=600)  # fmt: skip
+    assert done.returncode in (0, 1), done.stderr
+    assert "lammps: baseline 20250722; lmp now" in done.stdout
+    table = pd.read_csv(out / "regression.csv")
+    assert len(table) == 96
+    numeric = table[table.quantity != "separated"]
+    assert numeric.difference.astype(float).max() < 1e-10
+    assert not table[table.quantity == "separated"].moved.any()

@@ -133,12 +133,12 @@ def cmd_sweep(args) -> int:
     return EXIT_CHECK if failed else EXIT_OK
 
 
-def _load_campaign(text: str):
+def _load_campaign(text: str, engines: list[str] | None = None):
     from beadcol.campaigns.campaign import load_campaign
     from beadcol.shipped import locate
 
     path, _ = locate("campaign", text)
-    return load_campaign(path)
+    return load_campaign(path, engines)
 
 
 def cmd_regress(args) -> int:
@@ -157,7 +157,14 @@ def cmd_regress(args) -> int:
         path, source = locate("baseline", args.baseline)
         baseline = read_baseline(path, source)
         reference = str(baseline.reference_engine.iloc[0])
-    out = Path(args.out or f"regress_{campaign.name}")
+        if args.against:  # another build in the reference's place
+            from beadcol import engines
+
+            engines.get(args.against)
+            swapped = [args.against if e == reference else e for e in campaign.engines]
+            campaign = _load_campaign(args.campaign, swapped)
+    suffix = f"_{args.against}" if args.against and not args.update else ""
+    out = Path(args.out or f"regress_{campaign.name}{suffix}")
     rows = sweep(campaign, out, args.workers, args.scheduler, new_versions=args.new_versions)
     if args.update:
         try:
@@ -167,11 +174,12 @@ def cmd_regress(args) -> int:
         write_table(args.baseline, baseline)
         say(f"wrote the baseline {args.baseline}")
         return EXIT_OK
-    table = compare(baseline, rows)
+    table = compare(baseline, rows, args.against)
     write_table(out / "regression.csv", table)
     versions = sorted({str(v) for v in baseline.reference_version})
-    current = sorted({str(r["engine_version"]) for r in rows if r["engine"] == reference})
-    say(f"{reference}: baseline {', '.join(versions)}; now {', '.join(current) or '-'}")
+    now = args.against or reference
+    current = sorted({str(r["engine_version"]) for r in rows if r["engine"] == now})
+    say(f"{reference}: baseline {', '.join(versions)}; {now} now {', '.join(current) or '-'}")
     moved = table[table.moved]
     if len(moved):
         cols = ["case", "engine", "quantity", "baseline", "now", "difference", "rtol", "atol",
@@ -328,6 +336,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="results folder (default regress_NAME)")
     _execution(p)
     p.add_argument("--update", action="store_true", help="write the baseline from this run")
+    p.add_argument("--against", metavar="ENGINE", help="run ENGINE (another build of the "
+                   "reference code) in the reference's place, against its values")  # fmt: skip
     p.set_defaults(func=cmd_regress)
     p = sub.add_parser("bench", help="precision, stability, speed, collisions, contact laws")
     p.add_argument("--out", default="results/bench", help="output folder")

@@ -136,8 +136,11 @@ def _digest(data) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=repr).encode()).hexdigest()[:16]
 
 
-def load_campaign(path: str | Path) -> Campaign:
-    """Read and validate a campaign file and every case it defines."""
+def load_campaign(path: str | Path, engines: list[str] | None = None) -> Campaign:
+    """Read and validate a campaign file and every case it defines.
+
+    engines: in place of the file's ``campaign.engines`` (regress --against).
+    """
     source = str(path)
     data = read_toml(path)
     for section in data:
@@ -158,7 +161,7 @@ def load_campaign(path: str | Path) -> Campaign:
     kind = head.get("kind", "response")
     if kind not in KINDS:
         _fail(source, "campaign.kind", f"must be one of {KINDS}, got {kind!r}")
-    engines = head.get("engines", registry.names()[:1])
+    engines = engines or head.get("engines", registry.names()[:1])
     known = registry.names()
     if (not isinstance(engines, list) or not engines
             or any(not isinstance(e, str) or e not in known for e in engines)):  # fmt: skip

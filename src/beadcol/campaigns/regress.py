@@ -91,9 +91,14 @@ def read_baseline(path, source: str) -> pd.DataFrame:
     return baseline
 
 
-def compare(baseline: pd.DataFrame, rows: list[dict]) -> pd.DataFrame:
-    """Compare: one line per baseline entry and quantity: baseline, now, moved or not."""
-    now = {(r["case"], r["engine"]): r for r in rows}
+def compare(baseline: pd.DataFrame, rows: list[dict], against: str | None = None) -> pd.DataFrame:
+    """Compare: one line per baseline entry and quantity: baseline, now, moved or not.
+
+    against: an engine whose rows stand for the baseline's reference engine (another build
+    of the same code, checked against the reference's values).
+    """
+    reference = str(baseline.reference_engine.iloc[0])
+    now = {(r["case"], reference if r["engine"] == against else r["engine"]): r for r in rows}
     out = []
     for _, base in baseline.iterrows():
         row = now.get((base.case, base.engine))
