@@ -57,7 +57,7 @@ ENGINES_FILE = "BEADCOL_ENGINES"  # environment variable: the engines file (name
 def _configured(path: str) -> dict[str, type[Engine]]:
     from beadcol.engines.lammps.executable import load
 
-    return load(path) if path else {}
+    return dict(load(path)) if path else {}
 
 
 def configured() -> dict[str, type[Engine]]:
