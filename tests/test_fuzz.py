@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from conftest import CONTRACT_COLUMNS, to_toml, toml_value
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
@@ -70,11 +71,6 @@ LOG = os.environ.get("BEADCOL_FUZZ_LOG", "")
 TIMED_OUT = "timed out"
 
 # The result columns every results CSV carries (the engine contract, README).
-CONTRACT_COLUMNS = [
-    "scene_id", "engine", "status", "message", "n_beads", "drive_kind", "amplitude", "omega",
-    "Omega", "b", "Gamma", "dt", "steps", "reciprocal_response", "response_phase",
-    "response_spread", "separated", "wall_time_s", "engine_version",
-]  # fmt: skip
 REPORT_COLUMNS = ["case", "engine", "status", "Omega", "b", "reciprocal_response", "message"]
 REGRESSION_COLUMNS = ["case", "engine", "quantity", "baseline", "now", "moved"]
 BASELINE_COLUMNS = ["case", "engine", "scene_id", "lammps_version", "separated"]
@@ -246,54 +242,6 @@ def _raise_collected(name: str) -> None:
 
 
 # --- TOML text ----------------------------------------------------------------------------
-
-BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
-
-
-def toml_key(key: str) -> str:
-    return key if BARE_KEY.match(key) else json.dumps(key, ensure_ascii=False)
-
-
-def toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, datetime.date | datetime.time):
-        return value.isoformat()
-    if isinstance(value, list):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{toml_key(k)} = {toml_value(v)}" for k, v in value.items()) + "}"
-    raise TypeError(f"no TOML for {value!r}")
-
-
-def to_toml(data: dict) -> str:
-    """Nested dicts as TOML: scalars first, then one [table] per dict (deeper ones inline)."""
-    lines = [f"{toml_key(k)} = {toml_value(v)}" for k, v in data.items() if not _is_table(v)]
-    for name, table in data.items():
-        if isinstance(table, dict):
-            lines += ["", f"[{toml_key(name)}]"]
-            lines += [f"{toml_key(k)} = {toml_value(v)}" for k, v in table.items()]
-        elif _is_table(table):
-            for item in table:
-                lines += ["", f"[[{toml_key(name)}]]"]
-                lines += [f"{toml_key(k)} = {toml_value(v)}" for k, v in item.items()]
-    return "\n".join(lines) + "\n"
-
-
-def _is_table(value) -> bool:
-    return isinstance(value, dict) or (
-        isinstance(value, list) and bool(value) and all(isinstance(v, dict) for v in value)
-    )
 
 
 # --- one input and its checks ---------------------------------------------------------------

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_sweep import REPO, SCENE, beadcol, by_key, campaign_keys, campaign_text, result_rows
+from test_sweep import REPO, beadcol, by_key, campaign_keys, campaign_text, result_rows
 
 SMALL = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1, "run.periods": 2}
 SHRINK = [f"--set={k}={v}" for k, v in SMALL.items()]
@@ -236,4 +236,3 @@ def test_rows_record_their_versions_and_a_resume_under_others_is_refused(tmp_pat
     assert json.loads((out / "versions.json").read_text())["later"][0]["numpy"] == (
         numpy.__version__
     )
-    assert SCENE.exists()

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import copy
 import csv
-import json
 import math
 import os
 import re
@@ -21,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+from conftest import CONTRACT_COLUMNS, to_toml
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -36,39 +36,6 @@ MATERIAL = {
     "drive": {"kind": "bead", "amplitude": 1.0e-4, "omega": 0.7},
     "run": {"transient_periods": 1, "periods": 2, "dt": "auto"},
 }
-
-# The result columns every row has (docs/results.md).
-CONTRACT_COLUMNS = [
-    "scene_id", "engine", "status", "message", "n_beads", "drive_kind", "amplitude", "omega",
-    "Omega", "b", "Gamma", "dt", "steps", "reciprocal_response", "response_phase",
-    "response_spread", "separated", "wall_time_s", "engine_version",
-]  # fmt: skip
-
-
-def _toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, str):
-        return json.dumps(value)  # a JSON string is a TOML basic string
-    raise TypeError(value)
-
-
-def to_toml(scene: dict) -> str:
-    """A scene of {section: {key: scalar}} as TOML text."""
-    lines = []
-    for section, table in scene.items():
-        lines.append(f"[{section}]")
-        lines += [f"{key} = {_toml_value(value)}" for key, value in table.items()]
-        lines.append("")
-    return "\n".join(lines)
 
 
 def edited(base: dict, changes: dict) -> dict:

@@ -5,6 +5,7 @@ Every error is a :class:`SceneError` whose text is one line naming the file and 
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -338,17 +339,13 @@ def scene_from_dict(data: dict, source: str = "<scene>",
     if dt is not None and dt >= drive.period:
         run.fail("dt", f"{dt:.6g} s is not shorter than the drive period {drive.period:.6g} s")
     try:
-        with np.errstate(all="ignore"):
-            step = time_step(column, drive, measure)[0]
+        step = _step(column, drive, measure)
     except UnstableStep as err:
         run.fail("dt", str(err))
-    except (ArithmeticError, ValueError):  # a derived number overflowed or vanished
-        step = math.nan
-    if not (math.isfinite(step) and step > 0):
-        with np.errstate(all="ignore"):  # the damping ratio of the stiffest mode, about
-            zeta = column.alpha * column.kappa / (column.mu * column.length) * column.n_beads
-        damped = not zeta < 1e3
-        keys = ("b", "beta", "alpha") if damped else ("kappa", "mu", "density", "gravity")
+    if not step > 0:  # blame the damping when the column without it has a step
+        undamped = column.law is None and column.alpha > 0 and _step(
+            dataclasses.replace(column, alpha=0.0), drive, measure) > 0  # fmt: skip
+        keys = ("b", "beta", "alpha") if undamped else ("kappa", "mu", "density", "gravity")
         key = next((k for k in keys if col.has(k)), "density")
         col.fail(key, "out of range: the time step derived from the column overflows or "
                  "vanishes (stiffness, damping, density and gravity together)")  # fmt: skip
@@ -360,6 +357,18 @@ def scene_from_dict(data: dict, source: str = "<scene>",
         if spec.section in data or spec.in_scene_id:
             options[spec.section] = _options(source, spec, data.get(spec.section, {}))
     return Scene(column, drive, measure, options, source)
+
+
+def _step(column: Column, drive: Drive, run: Run) -> float:
+    """Return the time step (s), or NaN when a derived number overflows or vanishes."""
+    try:
+        with np.errstate(all="ignore"):
+            step = time_step(column, drive, run)[0]
+    except (ArithmeticError, ValueError) as err:
+        if isinstance(err, UnstableStep):
+            raise
+        return math.nan
+    return step if math.isfinite(step) else math.nan
 
 
 def _options(source: str, spec: OptionSection, table) -> dict[str, Any]:

@@ -137,7 +137,7 @@ class Store:
         expected = {c.key: c for c in cases}
         out = {}
         for path in sorted(self.cases.glob("*.json")):
-            why = self._why_not(path, expected.get(path.stem))
+            why = self.verify(path, expected.get(path.stem))
             if why:
                 self.set_aside(path, why, say, path.stem in expected)
             else:
@@ -145,7 +145,8 @@ class Store:
         return out
 
     @staticmethod
-    def _why_not(path: Path, case: CaseSpec | None) -> str:
+    def verify(path: Path, case: CaseSpec | None) -> str:
+        """Return why a case file is not the result of its case ('' when it is)."""
         if case is None:
             return "not a case of this campaign"
         try:

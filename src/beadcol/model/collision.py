@@ -17,7 +17,7 @@ import numpy as np
 
 from . import kernels
 from .params import Column, Drive
-from .solver import HERTZ_TIME, ColumnState
+from .solver import ColumnState, impact_time
 
 SETUPS = ("wall", "pair")  # bead on the wall (R* = R, m* = m), two beads (R* = R/2, m* = m/2)
 
@@ -43,14 +43,9 @@ def effective(column: Column, setup: str) -> tuple[float, float, float, float]:
 
 
 def elastic_contact_time(column: Column, setup: str, speed: float) -> float:
-    """Return the undamped contact time (s).
-
-    Hertz: 2.868 (m*^2 / ((3k/4)^2 v))^(1/5); Hooke: pi sqrt(m*/k).
-    """
+    """Return the undamped contact time (s) of the setup's contact at speed (m/s)."""
     k, _, m_eff, _ = effective(column, setup)
-    if column.contact_law.elastic == "hooke":
-        return math.pi * math.sqrt(m_eff / k)
-    return HERTZ_TIME * (m_eff**2 / ((0.75 * k) ** 2 * speed)) ** 0.2
+    return impact_time(column.contact_law.elastic, k, m_eff, speed)
 
 
 def collide(column: Column, setup: str, speed: float, workdir=None,
@@ -106,7 +101,7 @@ def collide(column: Column, setup: str, speed: float, workdir=None,
 def hertz_elastic(k: float, m_eff: float, speed: float) -> Impact:
     """Return the closed form of an elastic Hertz impact: e = 1, t_c, largest overlap, force."""
     overlap = (5.0 * m_eff * speed * speed / (4.0 * k)) ** 0.4
-    t_c = HERTZ_TIME * (m_eff**2 / ((0.75 * k) ** 2 * speed)) ** 0.2
+    t_c = impact_time("hertz", k, m_eff, speed)
     return Impact(1.0, t_c, overlap, k * overlap**1.5, 0)
 
 

@@ -120,10 +120,10 @@ class Column:
         """The contact law: ``law``, or the paper's from mu and alpha."""
         if self.law is not None:
             return self.law
-        root = math.sqrt(self.radius)
+        pair, wall = math.sqrt(self.radius), math.sqrt(2.0 * self.radius)
         damped = self.alpha > 0.0
-        return ContactLaw("hertz", root * self.mu, SQRT2 * root * self.mu,
-                          0.5 if damped else None, root * self.alpha, SQRT2 * root * self.alpha,
+        return ContactLaw("hertz", pair * self.mu, wall * self.mu, 0.5 if damped else None,
+                          pair * self.alpha, wall * self.alpha,
                           "viscoelastic" if damped else "none")  # fmt: skip
 
     def contact_coefficients(self, drive_kind: str) -> tuple[np.ndarray, np.ndarray]:
@@ -131,10 +131,7 @@ class Column:
 
         Contact k joins beads k and k+1; with a wall drive, contact 0 is the wall's.
         """
-        if self.law is None:  # the paper's law, as sqrt(R) or sqrt(2 R) times mu and alpha
-            c = self.contact_prefactors(drive_kind)
-            return c * self.mu, c * self.alpha
-        law = self.law
+        law = self.contact_law
         k = np.full(self.n_beads, law.k_pair)
         d = np.full(self.n_beads, law.c_pair)
         if drive_kind == "wall":

@@ -76,17 +76,22 @@ def contact_time(column: Column, drive_kind: str, speed: float) -> float:
     Hertz: the elastic impact's 2.868 (m_eff^2 / (E_eff^2 R_eff v))^(1/5), with
     E_eff sqrt(R_eff) = 3/4 k; Hooke: half the period of the contact, pi sqrt(m_eff / k).
     """
-    law = column.contact_law
+    elastic = column.contact_law.elastic
     k, _ = column.contact_coefficients(drive_kind)
     m = column.mass
-    times = []
-    for k_contact, m_eff in ((k[-1], 0.5 * m), (k[0], m)):  # the driver moves as prescribed
-        if law.elastic == "hooke":
-            times.append(math.pi * math.sqrt(m_eff / k_contact))
-        else:
-            e_root_r = 0.75 * k_contact  # E_eff sqrt(R_eff)
-            times.append(HERTZ_TIME * (m_eff**2 / (e_root_r**2 * speed)) ** 0.2)
-    return min(times)
+    return min(impact_time(elastic, k[-1], 0.5 * m, speed),  # the driver moves as prescribed
+               impact_time(elastic, k[0], m, speed))  # fmt: skip
+
+
+def impact_time(elastic: str, k: float, m_eff: float, speed: float) -> float:
+    """Return the undamped contact time (s) of one impact at speed (m/s).
+
+    Hertz (k in N/m^1.5): 2.868 (m_eff^2 / ((3k/4)^2 v))^(1/5), with E_eff sqrt(R_eff) =
+    3/4 k; Hooke (k in N/m): half the period of the contact, pi sqrt(m_eff / k).
+    """
+    if elastic == "hooke":
+        return math.pi * math.sqrt(m_eff / k)
+    return HERTZ_TIME * (m_eff**2 / ((0.75 * k) ** 2 * speed)) ** 0.2
 
 
 def stability_bound(column: Column, drive: Drive) -> float:
@@ -94,8 +99,8 @@ def stability_bound(column: Column, drive: Drive) -> float:
 
     The scheme (damping from half-step velocities) is stable for omega_max dt <
     2 (sqrt(1 + zeta^2) - zeta), omega_max the linearised column's highest mode and zeta its
-    damping ratio: alpha omega_max / (3 mu) for the paper's law, whose damping is
-    stiffness-proportional, and omega_max c / (2 s) of the stiffest contact for the others.
+    damping ratio, taken as omega_max d / (2 s) of the stiffest contact (exact for the
+    paper's law, whose damping is stiffness-proportional: alpha omega_max / (3 mu)).
     A Hertz contact stiffens with the overlap the drive can add at the bottom (omega as
     xi^(1/4)); a dashpot also needs dt <= m / (2 c), the bound of the damping alone.
     """
@@ -106,12 +111,9 @@ def stability_bound(column: Column, drive: Drive) -> float:
         return math.inf
     stiffening = ((xi0 + 4.0 * drive.amplitude) / xi0) ** 0.25 if law.elastic == "hertz" else 1.0
     w_max = highest_eigenfrequency(column, drive.kind) * stiffening
-    if column.law is None:
-        zeta = column.alpha * w_max / (3.0 * column.mu)
-    else:
-        s, d = column.rest_stiffness(drive.kind)
-        stiffest = int(np.argmax(s))
-        zeta = 0.5 * w_max * d[stiffest] / s[stiffest]
+    s, d = column.rest_stiffness(drive.kind)
+    stiffest = int(np.argmax(s))
+    zeta = 0.5 * w_max * d[stiffest] / s[stiffest]
     bound = 2.0 * (math.sqrt(1.0 + zeta * zeta) - zeta) / w_max
     _, c = column.contact_coefficients(drive.kind)
     if law.damping_exponent == 0.0 and np.max(c) > 0.0:

@@ -269,6 +269,17 @@ def numerical_reciprocal_response(column, omega: float) -> complex:
     return complex(sol.y[0, -1], sol.y[1, -1])
 
 
+def closed_form(column) -> bool:
+    """Whether the continuum theory of the column's law has a closed form.
+
+    Viscoelastic or undamped Hertz (Bessel), Hooke with a constant dashpot or none (cosine).
+    """
+    law = column.contact_law
+    if law.elastic == "hertz":
+        return law.damping in ("none", "viscoelastic")
+    return law.damping_exponent in (None, 0.0)
+
+
 def continuum_reciprocal_response(column, Omega):
     """Return the complex continuum R^{-1} of a column's law at Omega.
 
@@ -277,9 +288,9 @@ def continuum_reciprocal_response(column, Omega):
     of the continuum equation (``numerical_reciprocal_response``).
     """
     law = column.contact_law
-    if law.elastic == "hertz" and law.damping in ("none", "viscoelastic"):
+    if closed_form(column) and law.elastic == "hertz":
         return reciprocal_response(Omega, column.b)
-    if law.elastic == "hooke" and law.damping_exponent in (None, 0.0):
+    if closed_form(column):
         return hooke_reciprocal_response(Omega, law.c_pair / (law.k_pair * column.time_scale))
     omegas = np.atleast_1d(np.asarray(Omega, dtype=float)) / column.time_scale
     out = np.array([numerical_reciprocal_response(column, w) for w in omegas])

@@ -36,7 +36,7 @@ def check_folder(folder: Path, campaign_file: Path | None = None) -> tuple[list[
         if not path.exists():
             problems.append(f"case {case.label} ({case.engine}): missing ({path.name})")
             continue
-        why = store._why_not(path, case)
+        why = store.verify(path, case)
         if why:
             problems.append(f"case {case.label} ({case.engine}): {path.name}: {why}")
         else:

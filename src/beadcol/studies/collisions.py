@@ -8,7 +8,6 @@ The laws, speeds and engine hooks are in ``data/studies/collisions.toml``.
 
 from __future__ import annotations
 
-import importlib
 import math
 from pathlib import Path
 
@@ -22,11 +21,6 @@ from beadcol.studies import files
 from beadcol.tables import write_table
 
 QUANTITIES = ("restitution", "contact_time", "max_overlap", "max_force")
-
-
-def _function(target: str):
-    module, _, name = target.partition(":")
-    return getattr(importlib.import_module(module), name)
 
 
 def law_column(settings: dict, contact: dict, setup: str, clipped: bool, source: str) -> Column:
@@ -81,7 +75,8 @@ def _row(name, column, setup, clipped, speed, engine, target, ref, out_dir, step
            "message": ""}  # fmt: skip
     try:
         work = out_dir / "runs" / f"{name}_{setup}_{int(clipped)}_{speed:g}_{engine}"
-        impact = _function(target)(column, setup, speed, work, steps_per_contact=steps)
+        function = files.hook(target, f"collisions: impact.{engine}")
+        impact = function(column, setup, speed, work, steps_per_contact=steps)
     except Exception as err:  # noqa: BLE001 - an engine's trouble is a row
         row.update(status="failed", message=f"{type(err).__name__}: {err}")
         return row

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from beadcol.engines import option_sections, run_engine, scene_from_dict
-from beadcol.model import linear
+from beadcol.model import linear, theory
 from beadcol.model.solver import time_step
 from beadcol.scene import apply_setting
 from beadcol.studies import files
@@ -117,27 +117,19 @@ def continuum_columns(settings: dict, contact: dict, kind: str, workdir: Path) -
             if key in stiffer:
                 stiffer[key] = stiffer[key] * n / settings["n_beads"]
         scene = scene_from_dict(scene_data(settings, stiffer, kind, n), "laws")
-        theory, _ = run_engine(settings["continuum"], scene, workdir)
-        if theory["status"] != "ok":
-            return {"continuum": f"failed: {theory['message']}"}
+        continuum, _ = run_engine(settings["continuum"], scene, workdir)
+        if continuum["status"] != "ok":
+            return {"continuum": f"failed: {continuum['message']}"}
         discrete, _ = run_engine(settings["linear"], scene, workdir)
-        error = abs(_relative(discrete["reciprocal_response"], theory["reciprocal_response"]))
+        error = abs(_relative(discrete["reciprocal_response"], continuum["reciprocal_response"]))
         errors.append(error)
         out[f"continuum_error_N{n}"] = error
     sizes = settings["sizes"]
     pairs = zip(errors, errors[1:], sizes, sizes[1:], strict=False)
     orders = [math.log(a / b) / math.log(m / n) for a, b, n, m in pairs]
-    out["continuum"] = "closed form" if closed_form(scene.column) else "numerical"
+    out["continuum"] = "closed form" if theory.closed_form(scene.column) else "numerical"
     out["continuum_order"] = orders[-1] if orders else math.nan
     return out
-
-
-def closed_form(column) -> bool:
-    """Whether the continuum theory of the column's law is in closed form."""
-    law = column.contact_law
-    return (law.elastic == "hertz" and law.damping in ("none", "viscoelastic")) or (
-        law.elastic == "hooke" and law.damping_exponent in (None, 0.0)
-    )
 
 
 def run_laws(out_dir, quick: bool = False) -> pd.DataFrame:

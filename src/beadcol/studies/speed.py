@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import ctypes
 import gc
-import importlib
 import math
 import os
 import sys
@@ -108,17 +107,6 @@ class Study:
         return self.data["damping"]
 
 
-def _function(target, where: str) -> Callable[..., dict]:
-    module, _, name = str(target).partition(":")
-    try:
-        function = getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError, ValueError) as err:
-        raise SceneError(f"{where}: cannot load {target!r}: {err}") from None
-    if not callable(function):
-        raise SceneError(f"{where}: {target!r} is not a function")
-    return function
-
-
 def load_study() -> Study:
     """Read and check ``data/studies/speed.toml`` (at each call: package data)."""
     data = files.read("speed")
@@ -134,7 +122,7 @@ def load_study() -> Study:
         if engine not in classes:
             raise SceneError(f"{SOURCE}: timing.{engine}: not one of the study's engines")
     functions = {
-        engine: _function(table["function"], f"{SOURCE}: timing.{engine}.function")
+        engine: files.hook(table["function"], f"{SOURCE}: timing.{engine}.function")
         for engine, table in data["timing"].items()
         if "function" in table
     }

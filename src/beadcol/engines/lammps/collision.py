@@ -7,12 +7,11 @@ recorded every step and measured as the native impact is (``beadcol.model.collis
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
-from beadcol.engines.lammps import LammpsUnavailable, check_lammps, new_instance, recorded
+from beadcol.engines.lammps import check_lammps, new_instance, recorded
 from beadcol.engines.lammps.deck import TEMPLATES, _fill, _number, coefficients, law_words
 from beadcol.model.collision import Impact, elastic_contact_time
 from beadcol.model.params import Column
@@ -63,6 +62,3 @@ def lammps_impact(column: Column, setup: str, speed: float, workdir: Path,
     return Impact(restitution=-closing[n] / speed, contact_time=(n - 1 + x0 / (x0 - x1)) * dt,
                   max_overlap=float(np.max(overlap[: n + 1])),
                   max_force=float(np.max(np.abs(force[: n + 1]))), steps=n)  # fmt: skip
-
-
-__all__ = ["LammpsUnavailable", "lammps_impact", "math"]

@@ -30,15 +30,6 @@ from beadcol.scene import SceneError
 
 KIND = "lammps-executable"
 KEYS = {"kind", "command", "timeout_s"}
-VERSION = re.compile(r"LAMMPS \((\d{1,2} \w{3} \d{4})")
-
-
-def version_of(text: str) -> str:
-    """Return the version date (YYYYMMDD) in LAMMPS' banner, or ''."""
-    found = VERSION.search(text)
-    if not found:
-        return ""
-    return datetime.strptime(found.group(1), "%d %b %Y").strftime("%Y%m%d")
 
 
 @cache
