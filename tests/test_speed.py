@@ -57,7 +57,9 @@ def test_speed_table(quick):
     assert np.all(fractions >= 0)
     assert np.all(np.abs(fractions.sum(axis=1) - 1) < 0.01)
     # the same scene on both engines: same trajectory to round-off of the absolute heights
-    assert np.all(np.abs(df["top_z_difference_m"]) < 1e-8)
+    assert np.all(np.abs(df["top_z_difference_lammps_m"]) < 1e-8)
+    if "top_z_difference_liggghts_m" in df:  # LIGGGHTS prints 15 digits of displacements
+        assert np.all(np.abs(df["top_z_difference_liggghts_m"]) < 1e-8)
 
 
 def test_native_memory_does_not_grow(quick):
@@ -111,7 +113,7 @@ def test_study_data_names_the_engines():
     """The study's engines, their roles and their timing functions come from its data file."""
     study = speed.load_study()
     assert study.reference == "native"
-    assert study.externals == ("lammps",)
+    assert study.externals == ("lammps", "liggghts")
     assert not engines.get(study.reference).external
     assert study.functions["lammps"] is timing.time_run
     assert {v.name for v in study.variants_of("lammps", every_size=True)} == {"norecord", "classic"}

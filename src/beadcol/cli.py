@@ -86,8 +86,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    """Run every engine on one scene; write rows, agreement and the response figure."""
-    from beadcol import engines
+    """Run engines (default: every one) on one scene; write rows, agreement, the figure."""
     from beadcol.campaigns.store import FolderLock
 
     scene = _load_scene(args)
@@ -96,7 +95,22 @@ def cmd_compare(args) -> int:
         raise SceneError(f"--out: {out} is a campaign folder (beadcol sweep's); give another")
     probe_folder(out, "--out")
     with FolderLock(out, "beadcol compare"):
-        return _compare(scene, out, engines.names())
+        return _compare(scene, out, args.engine or _expressing(scene))
+
+
+def _expressing(scene) -> list[str]:
+    """Every engine that can run here and express the scene (saying which are left out)."""
+    from beadcol import engines
+
+    out = []
+    for name in engines.names():
+        cls = engines.get(name)
+        why = cls.unavailable() or cls.lacks(scene)
+        if why:
+            say(f"{name:>7}: left out: {why}")
+        else:
+            out.append(name)
+    return out
 
 
 def _compare(scene, out: Path, names: list[str]) -> int:
@@ -309,8 +323,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     p.add_argument("--out", help="result CSV (default SCENE_results.csv)")
     p.set_defaults(func=cmd_run)
-    p = sub.add_parser("compare", help="all engines on one scene and their agreement")
+    p = sub.add_parser("compare", help="engines on one scene and their agreement")
     p.add_argument("scene", help="a scene file, or the name of a shipped scene")
+    p.add_argument("--engine", action="append", default=[],
+                   help="an engine (repeatable; default: every engine)")  # fmt: skip
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     p.add_argument("--out", help="output folder (default SCENE_compare)")
     p.set_defaults(func=cmd_compare)

@@ -93,6 +93,7 @@ class Engine:
       against the linear response; against the continuum). Rows carry both, so a run
       that uses another scheme (an engine option) says so in its row.
     - ``external``: a code outside beadcol (the reference of a regression baseline).
+    - ``lacks(scene)``: what of a scene the engine cannot express (a law, a drive).
     """
 
     name: ClassVar[str] = ""
@@ -112,6 +113,15 @@ class Engine:
     @classmethod
     def unavailable(cls) -> str:
         """Why the engine cannot run here ('' when it can)."""
+        return ""
+
+    @classmethod
+    def lacks(cls, scene: Scene) -> str:
+        """Why the engine cannot express this scene, e.g. its contact law ('' when it can).
+
+        ``run`` gives a failed row with this reason; ``beadcol compare`` leaves such an
+        engine out when it is not named.
+        """
         return ""
 
     @classmethod

@@ -26,6 +26,7 @@ class NativeEngine(Engine):
     name = "native"
     description = "beadcol's numba solver of the discrete column"
     scheme = "velocity-verlet-lammps"
+    motion = "exact"  # how the driver enters the forces (``kernels.MOTIONS``)
 
     @classmethod
     def version(cls) -> str:
@@ -37,10 +38,23 @@ class NativeEngine(Engine):
     def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
         """Integrate the column from rest; numerical trouble is a failed row."""
         row = self.row(scene)
-        res = simulate(scene.column, scene.drive, scene.run, progress=progress)
+        res = simulate(scene.column, scene.drive, scene.run, progress, self.motion)
         row.update({key: getattr(res, key) for key in MEASURED})
         row["engine_version"] = self.version()
         return Outcome(row, res.trajectory)
+
+
+class NativeSecant(NativeEngine):
+    """The native twin of a driver moved by its secant velocity (LIGGGHTS' mesh wall).
+
+    The driver is at the drive's position at t_n; the velocity entering the damping force is
+    (u0(t_n) - u0(t_{n-1})) / dt, and 0 at t_0.
+    """
+
+    name = "native-secant"
+    description = "native, the driver's velocity the secant of its positions (LIGGGHTS' wall)"
+    scheme = "velocity-verlet-lammps+secant-drive"
+    motion = "secant"
 
 
 # the schedule of a scene, computed once: short runs are repeated many times

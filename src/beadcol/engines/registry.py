@@ -14,7 +14,9 @@ ENTRY_POINT_GROUP = "beadcol.engines"
 # The built-in engines, as "module:class" (imported when first asked for).
 BUILTIN = {
     "native": "beadcol.engines.native:NativeEngine",
+    "native-secant": "beadcol.engines.native:NativeSecant",
     "lammps": "beadcol.engines.lammps:LammpsEngine",
+    "liggghts": "beadcol.engines.liggghts:LiggghtsEngine",
     "linear": "beadcol.engines.linear:LinearEngine",
     "bessel": "beadcol.engines.bessel:BesselEngine",
 }

@@ -23,6 +23,11 @@ from .config import NJIT
 from .response import accumulate, window_start
 
 OK, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
+# How the driver (wall or bottom bead) enters the force at t_n (see ``driver_state``):
+# EXACT: position and velocity of the drive at t_n; SECANT: the position at t_n, the velocity
+# (u0(t_n) - u0(t_{n-1})) / dt (0 at t_0), as a mesh moved by its secant velocity (LIGGGHTS).
+EXACT, SECANT = 0, 1
+MOTIONS = {"exact": EXACT, "secant": SECANT}
 # Law codes: the elastic law, and the damping force's factor xi^q (q = 1/2, 1/4, 0).
 HERTZ, HOOKE = 0, 1
 UNDAMPED, SQRT, QUARTER, DASHPOT = 0, 1, 2, 3
@@ -228,9 +233,26 @@ def drive_at(t, amplitude, omega, phase, t_ramp):
 
 
 @njit(**NJIT)
+def driver_state(motion, n, h, amplitude, omega, phase, t_ramp):
+    """Return the driver's displacement (m) and velocity (m/s) in the force at t_n, cos, sin.
+
+    Under the driver motion code (EXACT or SECANT); cos and sin are the drive phase's at t_n.
+    """
+    t = n * h
+    u0, v0, c, s = drive_at(t, amplitude, omega, phase, t_ramp)
+    if motion == SECANT:
+        if n == 0:
+            v0 = 0.0
+        else:
+            before, _, _, _ = drive_at(t - h, amplitude, omega, phase, t_ramp)
+            v0 = (u0 - before) / h
+    return u0, v0, c, s
+
+
+@njit(**NJIT)
 def advance(
     u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, law, h,
-    n_begin, n_end, first,
+    n_begin, n_end, first, motion,
     amplitude, omega, phase, t_ramp,
     measure_response, n_win0, n_win1, hann, acc, win,
     measure_separation, n_sep0, separation,
@@ -247,7 +269,10 @@ def advance(
     n_win = n_win1 - n_win0
     for n in range(n_begin, n_end):
         t = n * h
-        u0, v0, c, s = drive_at(t, amplitude, omega, phase, t_ramp)
+        if motion == EXACT:
+            u0, v0, c, s = drive_at(t, amplitude, omega, phase, t_ramp)
+        else:
+            u0, v0, c, s = driver_state(motion, n, h, amplitude, omega, phase, t_ramp)
         z = u[top]
         if trajectory.size > 0:
             trajectory[n] = z

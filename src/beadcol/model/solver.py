@@ -161,8 +161,9 @@ class ColumnState:
     (before the first advance) and v_limit, the bead speed (m/s) taken as a runaway.
     """
 
-    def __init__(self, column: Column, drive: Drive, dt: float):
+    def __init__(self, column: Column, drive: Drive, dt: float, motion: str = "exact"):
         self.column, self.drive, self.dt = column, drive, dt
+        self.motion = kernels.MOTIONS[motion]
         n = column.n_beads
         m = column.mass
         law = column.contact_law
@@ -196,7 +197,7 @@ class ColumnState:
         status, n = kernels.advance(
             self.u, self.v, self.xi_rest, self.root_rest, self.floor_rest, self.k0, self.k,
             self.d0, self.d, self.law, self.dt,
-            self.step, self.step + n_steps, self.step == 0,
+            self.step, self.step + n_steps, self.step == 0, self.motion,
             dr.amplitude, dr.omega, dr.phase, self.t_ramp,
             window[1] > window[0], window[0], window[1], window[2], acc,
             np.zeros(4) if win is None else win,
@@ -213,15 +214,19 @@ FAILURES = {
 }
 
 
-def simulate(column: Column, drive: Drive, run: Run, progress: bool = False) -> Result:
+def simulate(column: Column, drive: Drive, run: Run, progress: bool = False,
+             motion: str = "exact") -> Result:  # fmt: skip
     """Integrate the column from its rest state and measure what ``run`` asks for.
+
+    motion: how the driver enters the forces, "exact" (the drive's position and velocity at
+    t_n) or a scheme variant of another code (``kernels.MOTIONS``).
 
     Raises UnstableStep for a fixed dt above the stability bound; numerical trouble during
     the run gives a Result with status "failed" and the reason.
     """
     start = time.perf_counter()
     dt, bound, _, n_trans, n_end = schedule(column, drive, run)
-    state = ColumnState(column, drive, dt)
+    state = ColumnState(column, drive, dt, motion)
     acc, win, sep = new_accumulator(), np.zeros(4), np.array([-1.0])
     traj = np.empty(n_end + 1) if run.trajectory else None
     window = (n_trans, n_end, run.window == "hann") if run.response else (0, 0, True)

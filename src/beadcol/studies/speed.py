@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import dataclasses
 import gc
 import math
 import os
@@ -408,11 +409,6 @@ def linear_table(study: Study, quick: bool) -> pd.DataFrame:
 # --- the speed table ------------------------------------------------------------------------
 
 
-def _single(names, one: str, many: Callable[[str], str]) -> dict[str, str]:
-    """Return a column name per engine: ``one`` for a single engine, else ``many(engine)``."""
-    return {e: (one if len(names) == 1 else many(e)) for e in names}
-
-
 def speed_row(
     study: Study, n: int, damping: str, steps: int, dt: float, results: dict
 ) -> dict:  # fmt: skip
@@ -440,23 +436,17 @@ def speed_row(
             row[f"ratio_{key}_over_{ref}"] = seconds / own["seconds"]
     for engine in study.engines:
         row[f"{engine}_cpu_seconds"] = results[engine, ""]["cpu_seconds"]
-    cpu = _single(study.externals, "ratio_cpu", lambda e: f"ratio_cpu_{e}_over_{ref}")
-    for engine, name in cpu.items():
+    for engine, name in {e: f"ratio_cpu_{e}_over_{ref}" for e in study.externals}.items():
         row[name] = results[engine, ""]["cpu_seconds"] / own["cpu_seconds"]
     for engine in study.engines:
         row.update(results[engine, ""].get("columns", {}))
-    dz = _single(study.externals, "top_z_difference_m", lambda e: f"top_z_difference_{e}_m")
-    for engine, name in dz.items():
+    for engine, name in {e: f"top_z_difference_{e}_m" for e in study.externals}.items():
         row[name] = own["z_top"] - results[engine, ""]["z_top"]
     return row
 
 
 def speed_tables(study: Study, workdir: Path, quick: bool, progress: bool):
     """Return (speed table, breakdown tables by engine): the engines on identical scenes."""
-    for engine in study.engines:
-        why = get(engine).unavailable()
-        if why:
-            raise RuntimeError(f"the speed study needs {engine}: {why}")
     versions = {f"{e}_version": get(e).version() for e in study.externals}
     sizes = study.sizes(quick)
     rows = []
@@ -735,9 +725,29 @@ def plot_memory(study: Study, memory: pd.DataFrame, path: Path) -> None:
     plt.close(fig)
 
 
+def available(study: Study) -> Study:
+    """Return the study without the external engines that cannot run here (said, not hidden).
+
+    RuntimeError when the reference engine cannot run.
+    """
+    why = get(study.reference).unavailable()
+    if why:
+        raise RuntimeError(f"the speed study needs {study.reference}: {why}")
+    missing = {e: get(e).unavailable() for e in study.externals}
+    missing = {e: why for e, why in missing.items() if why}
+    for engine, why in missing.items():
+        print(f"speed study: leaving out {engine}: {why}", file=sys.stderr)
+    if not missing:
+        return study
+    return dataclasses.replace(
+        study, externals=tuple(e for e in study.externals if e not in missing),
+        variants=tuple(v for v in study.variants if v.engine not in missing),
+    )  # fmt: skip
+
+
 def run_speed(out_dir, quick: bool, progress: bool = True) -> dict[str, pd.DataFrame]:
     """Run the study; write the CSVs, figures and summary into out_dir (see the module)."""
-    study = load_study()
+    study = available(load_study())
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     load_start = _load()

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from beadcol.engines.lammps import check_lammps, new_instance, recorded
-from beadcol.engines.lammps.deck import TEMPLATES, _fill, _number, coefficients, law_words
+from beadcol.engines.lammps.deck import TEMPLATES, coefficients, fill, law_words, number
 from beadcol.model.collision import Impact, elastic_contact_time
 from beadcol.model.params import Column
 
@@ -29,16 +29,16 @@ def lammps_impact(column: Column, setup: str, speed: float, workdir: Path,
     coef = coefficients(column, kind)
     name = "wall" if setup == "wall" else "pair"
     values = {
-        "speed": _number(speed), "setup": setup, "side": _number(4 * r), "top": _number(40 * r),
-        "z1": _number(r if setup == "wall" else 10 * r), "z2": _number(12 * r),
-        "diameter": _number(2 * r), "density": _number(column.density),
-        "k": _number(coef[f"k_{name}"]), "gamma": _number(coef[f"gamma_{name}"]),
+        "speed": number(speed), "setup": setup, "side": number(4 * r), "top": number(40 * r),
+        "z1": number(r if setup == "wall" else 10 * r), "z2": number(12 * r),
+        "diameter": number(2 * r), "density": number(column.density),
+        "k": number(coef[f"k_{name}"]), "gamma": number(coef[f"gamma_{name}"]),
         "limit_damping": " limit_damping" if (law.damped and column.clip_attractive) else "",
-        "half": _number(0.5 * speed), "skin": _number(0.5 * r), "dt": _number(dt),
+        "half": number(0.5 * speed), "skin": number(0.5 * r), "dt": number(dt),
         "steps": str(steps),
     } | law_words(law, "granular")  # fmt: skip
     flags = {"wall": setup == "wall", "pair": setup == "pair"}
-    text = _fill(TEMPLATES / "collision.lmp", flags, values)
+    text = fill(TEMPLATES / "collision.lmp", flags, values)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     (workdir / "in.lmp").write_text(text)

@@ -90,7 +90,8 @@ def law_words(law, style: str) -> dict:
             "classic_wall": style.removeprefix("gran/") if style in CLASSIC else ""}  # fmt: skip
 
 
-def _number(x: float) -> str:
+def number(x: float) -> str:
+    """Return a float for a deck, with every digit (ValueError when it is not finite)."""
     if not math.isfinite(x):
         raise ValueError(f"non-finite number {x!r} for a LAMMPS deck")
     return repr(float(x))
@@ -149,29 +150,29 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     heights = col.rest_heights(drv.kind) + z_start
     atoms = heights[1:] if wall else heights
     types = np.ones(atoms.size, int) if wall else np.r_[1, np.full(col.n_beads, 2)]
-    d, side = _number(2 * col.radius), _number(6 * col.radius)
+    d, side = number(2 * col.radius), number(6 * col.radius)
     zlo, zhi = heights[0] - 4 * col.radius - 2 * drv.amplitude, heights[-1] + 4 * col.radius
     lines = [
         "beadcol column", "", f"{atoms.size} atoms", f"{types.max()} atom types",
         f"-{side} {side} xlo xhi", f"-{side} {side} ylo yhi",
-        f"{_number(zlo)} {_number(zhi)} zlo zhi", "", "Atoms # sphere", "",
+        f"{number(zlo)} {number(zhi)} zlo zhi", "", "Atoms # sphere", "",
     ]  # fmt: skip
-    rho = _number(col.density)
-    lines += [f"{i + 1} {t} {d} {rho} 0.0 0.0 {_number(z)}" for i, (t, z) in
+    rho = number(col.density)
+    lines += [f"{i + 1} {t} {d} {rho} 0.0 0.0 {number(z)}" for i, (t, z) in
               enumerate(zip(types, atoms, strict=True))]  # fmt: skip
     data_path = workdir / "column.data"
     data_path.write_text("\n".join(lines) + "\n")
     values = {
         "n_beads": str(col.n_beads), "scene_id": scene.scene_id, "data_file": str(data_path),
-        "mass": _number(col.mass), "gravity": _number(col.gravity), "dt": _number(dt),
-        "amplitude": _number(drv.amplitude), "omega": _number(drv.omega),
-        "phase": _number(drv.phase), "z_start": _number(z_start), "t_ramp": _number(t_ramp),
-        "period": _number(drv.period), "wall_lo": _number(-drv.amplitude),
-        "skin": _number(0.2 * col.radius), "steps": str(n_end),
+        "mass": number(col.mass), "gravity": number(col.gravity), "dt": number(dt),
+        "amplitude": number(drv.amplitude), "omega": number(drv.omega),
+        "phase": number(drv.phase), "z_start": number(z_start), "t_ramp": number(t_ramp),
+        "period": number(drv.period), "wall_lo": number(-drv.amplitude),
+        "skin": number(0.2 * col.radius), "steps": str(n_end),
         "top_id": str(atoms.size), "below_id": str(atoms.size - 1),
         "limit_damping": " limit_damping" if (damped and col.clip_attractive) else "",
     }  # fmt: skip
-    values.update({k: _number(v) for k, v in lammps_coefficients(scene).items()})
+    values.update({k: number(v) for k, v in lammps_coefficients(scene).items()})
     values.update(words)
     # the classic wall turns gamma_n = 0 into NaN (0/0 in this LAMMPS): 1e-300 is zero force
     values["gamma_wall_classic"] = values["gamma_wall"] if float(values["gamma_wall"]) else "1e-300"
@@ -182,7 +183,7 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     flags["classic"] = not flags["granular"]
     flags["memory"], flags["file"] = record == "memory", record == "file"
     values["record_file"] = str(workdir / "top.txt")
-    text = _fill(TEMPLATES / ("wall_column.lmp" if wall else "bead_column.lmp"), flags, values)
+    text = fill(TEMPLATES / ("wall_column.lmp" if wall else "bead_column.lmp"), flags, values)
     path = workdir / "in.lmp"
     path.write_text(text)
     setup, _, run_part = text.partition("# --- run ---\n")
@@ -191,7 +192,11 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
                 float(atoms[-1]), float(atoms[-2]) if atoms.size > 1 else 0.0)  # fmt: skip
 
 
-def _fill(template: Path, flags: dict, values: dict) -> str:
+def fill(template: Path, flags: dict, values: dict) -> str:
+    """Return a template's text: ``?flag`` lines kept when their flags hold, placeholders set.
+
+    ``?a&!b line`` is kept when flag a is true and b false; ``{{name}}`` takes values[name].
+    """
     out = []
     for line in template.read_text().splitlines():
         if line.startswith("?"):
