@@ -9,7 +9,8 @@ trap 'rm -rf "$work"' EXIT
 "$PYTHON" -m venv "$work/venv"
 "$work/venv/bin/python" -m pip install --quiet --upgrade pip
 "$work/venv/bin/python" -m pip wheel --quiet --no-deps --wheel-dir "$work/dist" "$root"
-"$work/venv/bin/python" -m pip install --quiet "$work"/dist/beadcol-*.whl
+wheel=$(ls "$work"/dist/beadcol-*.whl)
+"$work/venv/bin/python" -m pip install --quiet "$wheel[kratos]"
 mkdir "$work/empty"
 cd "$work/empty"
 bin="$work/venv/bin"
@@ -20,6 +21,14 @@ set -x
     --set column.n_beads=10 --set column.length=5.0 --set run.transient_periods=2 \
     --set run.periods=4 --out paper.csv
 grep -q '^[0-9a-f]*,lammps,ok,' paper.csv
+# the other codes' input templates come with the package (where the codes are installed)
+for code in liggghts yade kratos; do
+    if "$bin/beadcol" info | grep -q "^ *$code: .*unavailable"; then continue; fi
+    "$bin/beadcol" run glass_restitution --engine "$code" --set column.n_beads=5 \
+        --set drive.kind=wall --set drive.ramp_periods=0 --set run.transient_periods=1 \
+        --set run.periods=2 --out "$code.csv"
+    grep -q ",$code,ok," "$code.csv"
+done
 "$bin/beadcol" sweep default --out default --workers 2
 "$bin/beadcol" report default
 test -s default/agreement_summary.csv && test -s default/response.png

@@ -737,8 +737,9 @@ def scene_inputs(draw):
     command = draw(st.sampled_from(["run"] * 19 + ["compare"])) if not notes["costly"] else "run"
     text = to_toml(scene)
     if command == "compare":
-        argv, results = ["compare", "s.toml", "--out", "cmp"], ["cmp/results.csv"]
         engines = list(ENGINES)
+        argv = ["compare", "s.toml", *sum((["--engine", e] for e in engines), []), "--out", "cmp"]
+        results = ["cmp/results.csv"]
     else:
         out = draw(st.sampled_from(["r.csv", None, "sub/dir/r.csv"]))
         argv = ["run", "s.toml", *sum((["--engine", e] for e in engines), [])]

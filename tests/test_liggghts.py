@@ -108,3 +108,14 @@ def test_time_out_is_a_failed_row(tmp_path):
     row, _ = run_engine(Impatient, sc, tmp_path)
     assert row["status"] == "failed"
     assert "timed out after" in row["message"]
+
+
+def test_hard_glass_beads_need_and_get_hard_particles(tmp_path):
+    """E = 63 GPa: LIGGGHTS refuses Young's moduli above 1e9 Pa unless ``hard_particles yes``
+    (the deck says it); the agreement is then limited by LIGGGHTS' absolute heights."""
+    sc = scene("hertz", "restitution", "wall", young=6.3e10)
+    code, native, _ = pair(sc, tmp_path)
+    assert (
+        "hard_particles  yes" in (tmp_path / f"liggghts_{sc.scene_id}" / "in.liggghts").read_text()
+    )
+    assert relative(code, native) < 1e-6

@@ -226,11 +226,11 @@ def cmd_report(args) -> int:
     return EXIT_OK
 
 
-STUDIES = ("precision", "stability", "speed", "collisions", "laws")
+STUDIES = ("precision", "stability", "speed", "collisions", "laws", "workprecision")
 
 
 def cmd_bench(args) -> int:
-    """Run the studies (precision, stability, speed, collisions, laws) into --out."""
+    """Run the studies (precision, stability, speed, collisions, laws, workprecision) into --out."""
     out = Path(args.out)
     probe_folder(out, "--out")
     for study in args.only or STUDIES:
@@ -251,6 +251,10 @@ def cmd_bench(args) -> int:
             from beadcol.studies.collisions import run_collisions
 
             run_collisions(out, quick=args.quick)
+        elif study == "workprecision":
+            from beadcol.studies.workprecision import run_workprecision
+
+            run_workprecision(out, quick=args.quick)
         else:
             from beadcol.studies.laws import run_laws
 

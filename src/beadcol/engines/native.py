@@ -26,7 +26,7 @@ class NativeEngine(Engine):
     name = "native"
     description = "beadcol's numba solver of the discrete column"
     scheme = "velocity-verlet-lammps"
-    motion = "exact"  # how the driver enters the forces (``kernels.MOTIONS``)
+    motion = "exact"  # the scheme variant (``solver.SCHEMES``)
 
     @classmethod
     def version(cls) -> str:
@@ -55,6 +55,32 @@ class NativeSecant(NativeEngine):
     description = "native, the driver's velocity the secant of its positions (LIGGGHTS' wall)"
     scheme = "velocity-verlet-lammps+secant-drive"
     motion = "secant"
+
+
+class NativeEuler(NativeEngine):
+    """The native twin of a driver advanced by forward Euler (Yade's HarmonicMotionEngine).
+
+    The velocity entering the damping force is the drive's at t_n; the position is
+    u0_{n+1} = u0_n + dt v0(t_n) from the drive's at t = 0.
+    """
+
+    name = "native-euler"
+    description = "native, the driver advanced by forward Euler (Yade's harmonic motion)"
+    scheme = "velocity-verlet-lammps+euler-drive"
+    motion = "euler"
+
+
+class NativeAhead(NativeEngine):
+    """The native twin of KRATOS' scheme: symplectic Euler, the driver one step ahead.
+
+    The forces on the state at t_n take the driver's position and velocity at t_{n+1}; the
+    first kick is a full step, v_{1/2} = dt a_0.
+    """
+
+    name = "native-ahead"
+    description = "native, symplectic Euler with the driver at t + dt (KRATOS' rigid face)"
+    scheme = "symplectic-euler+wall-ahead"
+    motion = "ahead"
 
 
 # the schedule of a scene, computed once: short runs are repeated many times

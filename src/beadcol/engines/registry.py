@@ -15,10 +15,14 @@ ENTRY_POINT_GROUP = "beadcol.engines"
 BUILTIN = {
     "native": "beadcol.engines.native:NativeEngine",
     "native-secant": "beadcol.engines.native:NativeSecant",
+    "native-euler": "beadcol.engines.native:NativeEuler",
+    "native-ahead": "beadcol.engines.native:NativeAhead",
     "lammps": "beadcol.engines.lammps:LammpsEngine",
+    "kratos": "beadcol.engines.kratos:KratosEngine",
     "liggghts": "beadcol.engines.liggghts:LiggghtsEngine",
     "linear": "beadcol.engines.linear:LinearEngine",
     "bessel": "beadcol.engines.bessel:BesselEngine",
+    "yade": "beadcol.engines.yade:YadeEngine",
 }
 _registered: dict[str, type[Engine]] = {}
 

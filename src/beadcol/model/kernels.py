@@ -23,11 +23,13 @@ from .config import NJIT
 from .response import accumulate, window_start
 
 OK, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
-# How the driver (wall or bottom bead) enters the force at t_n (see ``driver_state``):
-# EXACT: position and velocity of the drive at t_n; SECANT: the position at t_n, the velocity
-# (u0(t_n) - u0(t_{n-1})) / dt (0 at t_0), as a mesh moved by its secant velocity (LIGGGHTS).
-EXACT, SECANT = 0, 1
-MOTIONS = {"exact": EXACT, "secant": SECANT}
+# How the driver (wall or bottom bead) enters the force at t_n, as other codes move it:
+# EXACT: the drive's position and velocity at t_n; SECANT: the position at t_n, the velocity
+# (u0(t_n) - u0(t_{n-1})) / dt, 0 at t_0 (LIGGGHTS' mesh moved by its secant velocity);
+# EULER: the velocity at t_n, the position advanced by forward Euler from u0(0),
+# u0_{n+1} = u0_n + dt v0(t_n) (Yade's HarmonicMotionEngine); AHEAD: position and velocity
+# at t_{n+1} (KRATOS' rigid face, moved before the forces).
+EXACT, SECANT, EULER, AHEAD = 0, 1, 2, 3
 # Law codes: the elastic law, and the damping force's factor xi^q (q = 1/2, 1/4, 0).
 HERTZ, HOOKE = 0, 1
 UNDAMPED, SQRT, QUARTER, DASHPOT = 0, 1, 2, 3
@@ -233,10 +235,11 @@ def drive_at(t, amplitude, omega, phase, t_ramp):
 
 
 @njit(**NJIT)
-def driver_state(motion, n, h, amplitude, omega, phase, t_ramp):
+def driver_state(motion, n, h, amplitude, omega, phase, t_ramp, driver):
     """Return the driver's displacement (m) and velocity (m/s) in the force at t_n, cos, sin.
 
-    Under the driver motion code (EXACT or SECANT); cos and sin are the drive phase's at t_n.
+    Under the driver motion code (not EXACT); cos and sin are the drive phase's at t_n.
+    driver[0] carries the Euler-advanced position from step to step.
     """
     t = n * h
     u0, v0, c, s = drive_at(t, amplitude, omega, phase, t_ramp)
@@ -246,13 +249,20 @@ def driver_state(motion, n, h, amplitude, omega, phase, t_ramp):
         else:
             before, _, _, _ = drive_at(t - h, amplitude, omega, phase, t_ramp)
             v0 = (u0 - before) / h
+    elif motion == EULER:
+        if n == 0:
+            driver[0] = u0
+        u0 = driver[0]
+        driver[0] = u0 + h * v0
+    else:  # AHEAD
+        u0, v0, _, _ = drive_at(t + h, amplitude, omega, phase, t_ramp)
     return u0, v0, c, s
 
 
 @njit(**NJIT)
 def advance(
     u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, law, h,
-    n_begin, n_end, first, motion,
+    n_begin, n_end, first, motion, driver,
     amplitude, omega, phase, t_ramp,
     measure_response, n_win0, n_win1, hann, acc, win,
     measure_separation, n_sep0, separation,
@@ -272,7 +282,7 @@ def advance(
         if motion == EXACT:
             u0, v0, c, s = drive_at(t, amplitude, omega, phase, t_ramp)
         else:
-            u0, v0, c, s = driver_state(motion, n, h, amplitude, omega, phase, t_ramp)
+            u0, v0, c, s = driver_state(motion, n, h, amplitude, omega, phase, t_ramp, driver)
         z = u[top]
         if trajectory.size > 0:
             trajectory[n] = z

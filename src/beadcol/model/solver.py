@@ -21,6 +21,13 @@ CHECK_EVERY = 16  # steps between health checks of the state
 CHUNK_BEAD_STEPS = 20_000_000  # work per kernel call (progress and interrupt granularity)
 
 
+# Scheme variants of other codes: name -> (driver motion code, full first kick). The default
+# "exact" is velocity Verlet in LAMMPS' order from rest (a first half kick of dt/2);
+# "ahead" (KRATOS) is symplectic Euler from rest, v_{1/2} = dt a_0.
+SCHEMES = {"exact": (kernels.EXACT, False), "secant": (kernels.SECANT, False),
+           "euler": (kernels.EULER, False), "ahead": (kernels.AHEAD, True)}  # fmt: skip
+
+
 class UnstableStep(ValueError):
     """A fixed time step above the stability bound."""
 
@@ -163,7 +170,8 @@ class ColumnState:
 
     def __init__(self, column: Column, drive: Drive, dt: float, motion: str = "exact"):
         self.column, self.drive, self.dt = column, drive, dt
-        self.motion = kernels.MOTIONS[motion]
+        self.motion, self.full_first_kick = SCHEMES[motion]
+        self.driver = np.zeros(1)  # the Euler-advanced driver position (m)
         n = column.n_beads
         m = column.mass
         law = column.contact_law
@@ -197,7 +205,8 @@ class ColumnState:
         status, n = kernels.advance(
             self.u, self.v, self.xi_rest, self.root_rest, self.floor_rest, self.k0, self.k,
             self.d0, self.d, self.law, self.dt,
-            self.step, self.step + n_steps, self.step == 0, self.motion,
+            self.step, self.step + n_steps, self.step == 0 and not self.full_first_kick,
+            self.motion, self.driver,
             dr.amplitude, dr.omega, dr.phase, self.t_ramp,
             window[1] > window[0], window[0], window[1], window[2], acc,
             np.zeros(4) if win is None else win,
@@ -218,8 +227,8 @@ def simulate(column: Column, drive: Drive, run: Run, progress: bool = False,
              motion: str = "exact") -> Result:  # fmt: skip
     """Integrate the column from its rest state and measure what ``run`` asks for.
 
-    motion: how the driver enters the forces, "exact" (the drive's position and velocity at
-    t_n) or a scheme variant of another code (``kernels.MOTIONS``).
+    motion: "exact" (velocity Verlet in LAMMPS' order, the drive's position and velocity at
+    t_n in the forces) or a scheme variant of another code (``SCHEMES``).
 
     Raises UnstableStep for a fixed dt above the stability bound; numerical trouble during
     the run gives a Result with status "failed" and the reason.

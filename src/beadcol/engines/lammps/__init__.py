@@ -7,7 +7,6 @@ file is ever pasted into LAMMPS input.
 from __future__ import annotations
 
 import ctypes
-import math
 import sys
 import time
 from functools import cache
@@ -17,7 +16,7 @@ import numpy as np
 
 from beadcol.engines.base import Engine, Outcome
 from beadcol.engines.lammps.deck import PAIR_STYLES, Deck, lammps_coefficients, render
-from beadcol.model.response import response_from_samples
+from beadcol.engines.recorded import measure_heights, trouble
 from beadcol.scene import OptionSection, Scene
 
 __all__ = ["PAIR_STYLES", "Deck", "LammpsEngine", "lammps_coefficients", "render"]
@@ -95,25 +94,6 @@ def recorded(lmp, name: str, n: int) -> np.ndarray:
     if z.size != n:
         raise RuntimeError(f"LAMMPS recorded {z.size} samples of {name}, expected {n}")
     return z
-
-
-def _health(z: np.ndarray, below: np.ndarray | None, radius: float, drive, dt: float) -> str:
-    """Return what makes LAMMPS' recorded run untrustworthy ('' when nothing does).
-
-    LAMMPS integrates absolute heights: when the drive moves a bead by less than the spacing
-    of doubles at the top's height in one step, x + v dt rounds back to x and the motion is
-    lost. And it has no check of its own for an overlap beyond the bead radius.
-    """
-    step = drive.amplitude * drive.omega * dt
-    spacing = float(np.spacing(np.max(np.abs(z))))
-    if step < 10 * spacing:
-        return (
-            f"the drive moves the beads by {step:.3g} m per step, below ten times the spacing "
-            f"{spacing:.3g} m of doubles at the top's height: lost to round-off"
-        )
-    if below is not None and np.max(2 * radius - (z - below)) > radius:
-        return "the top contact's overlap exceeded the bead radius"
-    return ""
 
 
 class LammpsEngine(Engine):
@@ -197,26 +177,7 @@ class LammpsEngine(Engine):
 
     def measure(self, row, scene: Scene, deck: Deck, z, below) -> Outcome:
         """Measure the recorded heights as the native engine is measured."""
-        if not np.all(np.isfinite(z)):
-            return self.failed(row, f"LAMMPS: non-finite positions (deck {deck.path})")
-        col, drv, run = scene.column, scene.drive, scene.run
-        n0 = deck.first_measured
-        trouble = _health(z, below, col.radius, drv, deck.dt)
-        if trouble:
-            return self.failed(row, f"LAMMPS: {trouble} (deck {deck.path})")
-        if run.response:
-            u = z[n0:] - col.rest_heights(drv.kind)[-1]
-            rr, phase, spread = response_from_samples(
-                u, n0, deck.dt, drv.omega, drv.phase, drv.amplitude, run.window
-            )
-            row.update(reciprocal_response=rr, response_phase=phase, response_spread=spread)
-        if run.separation:
-            t = np.arange(n0, deck.steps + 1) * deck.dt
-            if below is None:  # one bead on the wall
-                xi = col.radius - (z[n0:] - drv.amplitude * np.cos(drv.omega * t + drv.phase))
-            else:
-                xi = 2 * col.radius - (z[n0:] - below[n0:])
-            opened = np.flatnonzero(xi <= 0.0)
-            row["separated"] = bool(opened.size)
-            row["separation_time"] = t[opened[0]] if opened.size else math.nan
-        return Outcome(row, z if run.trajectory else None)
+        why = trouble(z, below, scene, deck.dt)
+        if why:
+            return self.failed(row, f"LAMMPS: {why} (deck {deck.path})")
+        return measure_heights(row, scene, deck.dt, deck.first_measured, z, below)

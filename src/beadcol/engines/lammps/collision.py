@@ -11,8 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+from beadcol.engines.inputs import fill, number
 from beadcol.engines.lammps import check_lammps, new_instance, recorded
-from beadcol.engines.lammps.deck import TEMPLATES, coefficients, fill, law_words, number
+from beadcol.engines.lammps.deck import TEMPLATES, coefficients, law_words
 from beadcol.model.collision import Impact, elastic_contact_time
 from beadcol.model.params import Column
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from beadcol.engines.inputs import fill, number
 from beadcol.model.solver import schedule
 from beadcol.scene import Scene
 
@@ -28,7 +29,6 @@ DAMPING = {"viscoelastic": "viscoelastic", "velocity": "velocity",
            "mass_velocity": "mass_velocity", "tsuji": "tsuji",
            "restitution": "coeff_restitution"}  # fmt: skip
 SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")
-PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")
 
 
 def pair_style(scene: Scene) -> str:
@@ -88,13 +88,6 @@ def law_words(law, style: str) -> dict:
     damping = f" damping {DAMPING[law.damping]}" if law.damped else ""
     return {"normal": law.elastic, "damping": damping,
             "classic_wall": style.removeprefix("gran/") if style in CLASSIC else ""}  # fmt: skip
-
-
-def number(x: float) -> str:
-    """Return a float for a deck, with every digit (ValueError when it is not finite)."""
-    if not math.isfinite(x):
-        raise ValueError(f"non-finite number {x!r} for a LAMMPS deck")
-    return repr(float(x))
 
 
 @dataclass
@@ -190,18 +183,3 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     below = atoms.size - 1 if flags["below"] else 0
     return Deck(setup, run_part.strip(), path, data_path, n_end, n_trans, dt, below,
                 float(atoms[-1]), float(atoms[-2]) if atoms.size > 1 else 0.0)  # fmt: skip
-
-
-def fill(template: Path, flags: dict, values: dict) -> str:
-    """Return a template's text: ``?flag`` lines kept when their flags hold, placeholders set.
-
-    ``?a&!b line`` is kept when flag a is true and b false; ``{{name}}`` takes values[name].
-    """
-    out = []
-    for line in template.read_text().splitlines():
-        if line.startswith("?"):
-            cond, _, line = line[1:].partition(" ")
-            if not all(not flags[f[1:]] if f[0] == "!" else flags[f] for f in cond.split("&")):
-                continue
-        out.append(PLACEHOLDER.sub(lambda m: values[m.group(1)], line))
-    return "\n".join(out) + "\n"

@@ -38,8 +38,10 @@ from pathlib import Path
 import numpy as np
 
 from beadcol.engines.base import Engine, Outcome
+from beadcol.engines.inputs import fill, number
 from beadcol.engines.lammps import LammpsEngine
-from beadcol.engines.lammps.deck import SAFE_PATH, coefficients, fill, number
+from beadcol.engines.lammps.deck import SAFE_PATH, coefficients
+from beadcol.engines.recorded import measure_heights, trouble
 from beadcol.model.params import Column, ContactLaw
 from beadcol.model.solver import schedule
 from beadcol.scene import Scene
@@ -89,7 +91,7 @@ def law_values(col: Column, drive_kind: str) -> dict:
     k, c = col.contact_coefficients(drive_kind)
     k_pair, k_wall, c_pair, c_wall = k[-1], law.k_wall, c[-1], law.c_wall
     out = {"absolute": "", "limit": " limitForce on" if col.clip_attractive else ""}
-    flags = {"hertz": False, "stiffness": False, "damped": law.damped}
+    flags = {"hertz": False, "stiffness": False, "damped": law.damped, "hard": False}
 
     def matrix(pair: float, wall: float) -> str:
         return " ".join(number(x) for x in (pair, wall, wall, pair))
@@ -113,6 +115,7 @@ def law_values(col: Column, drive_kind: str) -> dict:
         out.update(model="hertz", young=f"{number(young)} {number(young_wall)}",
                    poisson="0.0 0.0", restitution=matrix(e_pair, e_wall))  # fmt: skip
         flags["hertz"] = True
+        flags["hard"] = max(young, young_wall) > 1e9
     elif law.elastic == "hooke" and q in (None, 0.0):
         absolute = law.damping == "velocity"
         g_pair, g_wall = (c_pair, c_wall) if absolute else (c_pair / (0.5 * m), c_wall / m)
@@ -258,7 +261,10 @@ class LiggghtsEngine(Engine):
         row["wall_time_s"] = time.perf_counter() - start
         z = u + deck.z_rest_top
         below = u_below + deck.z_rest_below if u_below is not None else None
-        return LammpsEngine.measure(self, row, scene, deck, z, below)
+        why = trouble(z, below, scene, deck.dt)
+        if why:
+            return self.failed(row, f"{where}: {why} (deck {deck.path})")
+        return measure_heights(row, scene, deck.dt, deck.first_measured, z, below)
 
     @staticmethod
     def simulate(deck: Deck, timeout_s: float, recorded: bool = True):
