@@ -29,11 +29,8 @@ test: lint
 
 # The other DEM codes from Debian that tests use when present (CI requires them); needs root:
 # LAMMPS (lmp) with Open MPI, LIGGGHTS-PUBLIC (liggghts) and Yade (yade, about 740 MB).
-DEBIAN_CODES = lmp:lammps mpirun:openmpi-bin liggghts:liggghts yade:yade
 optional-codes:
-	@missing=$$(for c in $(DEBIAN_CODES); do command -v $${c%%:*} >/dev/null || echo $${c#*:}; done); \
-	if [ -n "$$missing" ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
-		apt-get install -y -qq --no-install-recommends $$missing; fi
+	scripts/optional_codes.sh
 
 # The wheel, installed into a fresh environment and run from an empty folder.
 check-wheel:

@@ -70,13 +70,18 @@ def test_a_one_percent_change_fails_the_twin(tmp_path, law, damping, coefficient
     assert relative(code, native) > 100 * 1e-9
 
 
-def test_the_wall_variants_differ_by_truncation(tmp_path):
-    """native (exact wall) and LIGGGHTS (secant wall velocity) differ by far more than
-    round-off, but within the truncation tolerance."""
-    sc = scene("hertz", "viscoelastic", "wall")
+@pytest.mark.parametrize(("damping", "strong", "low", "high"), [
+    ("viscoelastic", False, 1e-8, 1e-6),  # measured 1.1e-7
+    ("restitution", True, 1e-3, 3e-3),  # measured 1.4e-3: above the truncation tolerance
+])  # fmt: skip
+def test_the_wall_variants_differ_by_truncation(tmp_path, damping, strong, low, high):
+    """native (exact wall velocity) and LIGGGHTS (secant wall velocity) differ by far more
+    than round-off: little on a weak drive, beyond the truncation tolerance 1e-3 at the
+    automatic step where the top contact opens and the wall's velocity enters every impact."""
+    sc = scene("hertz", damping, "wall", clip=strong, strong=strong)
     code, native, _ = pair(sc, tmp_path, twin="native")
     assert code["scheme"] != native["scheme"]
-    assert 1e-9 < relative(code, native) < 1e-3
+    assert low < relative(code, native) < high
 
 
 @pytest.mark.parametrize(("law", "damping"), [("hertz", "velocity"), ("hertz", "mass_velocity"),

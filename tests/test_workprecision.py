@@ -133,13 +133,13 @@ def test_undamped_is_second_order():
     study = wp.load_study()
     data = files.with_settings(study.scene, {"contact.damping": "none"}, "test")
     del data["contact"]["restitution"]
-    step, native = wp.step_of(data), get("native")
-    runs = [wp.one_run(native, wp.with_step(data, step(f)), None, f)[0]
+    step, native = files.step_of(data), get("native")
+    runs = [wp.one_run(native, files.with_run(data, step(f)), None, f)[0]
             for f in study.reference_factors]  # fmt: skip
     limit, spread = wp.richardson([r["dt"] for r in runs],
                                   [r["reciprocal_response"] for r in runs], [2, 4])  # fmt: skip
     assert spread / limit < 1e-10
-    error = [abs(wp.one_run(native, wp.with_step(data, step(f)), None, f)[0]
+    error = [abs(wp.one_run(native, files.with_run(data, step(f)), None, f)[0]
                  ["reciprocal_response"] / limit - 1) for f in (1.0, 0.5)]  # fmt: skip
     assert abs(math.log2(error[0] / error[1]) - 2) < 0.1
 
@@ -174,8 +174,8 @@ def test_a_one_percent_change_fails_the_twins(quick, what):
         assert abs(restitution_for(beta) - e) < 1e-14
         change = {"contact.restitution": restitution_for(1.01 * beta)}
     data = files.with_settings(study.scene, change, "test")
-    dt = wp.step_of(study.scene)(1.0)
-    native = wp.one_run(get("native"), wp.with_step(data, dt), None, 1.0)[0]
+    dt = files.step_of(study.scene)(1.0)
+    native = wp.one_run(get("native"), files.with_run(data, dt), None, 1.0)[0]
     lammps = frames["workprecision"].query("engine == 'lammps' and factor == 1.0")
     rows = [native, lammps.iloc[0].to_dict() | {"amplitude": native["amplitude"]}]
     table = wp.twin_table(rows, {}, {"native": get("native"), "lammps": get("lammps")}, 1e-9)

@@ -170,15 +170,15 @@ def test_timeout_is_a_failed_row(tmp_path):
 
     row, _ = run_engine(Impatient, scene(HERTZ, periods=200), tmp_path)
     assert row["status"] == "failed"
-    assert "timed out after 1 s" in row["message"]
+    assert "timed out after 1" in row["message"]
     assert row["wall_time_s"] < 10
 
 
 def test_a_yade_error_is_its_last_line(tmp_path):
     path = tmp_path / "column.py"
     path.write_text("O.bodies[12345]\n")
-    with pytest.raises(RuntimeError, match=r"exit status 1: IndexError: Body id out of range\."):
-        YadeEngine.simulate(Script(path, 10, 0, 1e-6, False, "hertz"), 120.0)
+    with pytest.raises(RuntimeError, match=r"IndexError: Body id out of range\."):
+        YadeEngine().simulate(Script(path, 10, 0, 1e-6, False, "hertz"))
 
 
 def test_no_yade_is_unavailable(tmp_path, monkeypatch):

@@ -13,7 +13,8 @@ from collections.abc import Callable, Mapping
 from importlib import resources
 from pathlib import Path
 
-from beadcol.engines import Engine, get, option_sections
+from beadcol.engines import Engine, get, option_sections, scene_from_dict
+from beadcol.model.solver import time_step
 from beadcol.scene import SceneError, apply_setting, read_toml
 from beadcol.shipped import names, shipped_path
 
@@ -107,3 +108,27 @@ def hook(target, where: str) -> Callable:
     if not callable(function):
         raise SceneError(f"{where}: {target!r} is not a function")
     return function
+
+
+def step_of(data: dict):
+    """Return dt(factor) (s) for a scene dict: factor x dt_auto, rounded to period / M, M even.
+
+    (LAMMPS' wall wiggle needs whole half periods.)
+    """
+    scene = scene_from_dict(copy.deepcopy(data))
+    per_period = time_step(scene.column, scene.drive, scene.run)[2]
+    period = scene.drive.period
+    return lambda factor: period / (2 * max(1, round(per_period / factor / 2)))
+
+
+def with_run(data: dict, dt: float | None = None, periods: float | None = None,
+             window: str | None = None) -> dict:  # fmt: skip
+    """Copy a scene dict with the time step dt (s), the measured periods, the window set."""
+    out = copy.deepcopy(data)
+    if dt is not None:
+        out["run"]["dt"] = dt
+    if periods is not None:
+        out["run"]["periods"] = periods
+    if window is not None:
+        out.setdefault("measure", {})["window"] = window
+    return out

@@ -19,7 +19,6 @@ import pandas as pd
 
 from beadcol.engines import run_engine, scene_from_dict
 from beadcol.model import linear, theory
-from beadcol.model.solver import time_step
 from beadcol.scene import SceneError
 from beadcol.studies import files
 from beadcol.tables import write_table
@@ -66,17 +65,6 @@ def reference_scenes(quick: bool) -> dict[str, dict]:
     return scenes
 
 
-def _variant(data: dict, dt=None, periods=None, window=None) -> dict:
-    out = copy.deepcopy(data)
-    if dt is not None:
-        out["run"]["dt"] = dt
-    if periods is not None:
-        out["run"]["periods"] = periods
-    if window is not None:
-        out.setdefault("measure", {})["window"] = window
-    return out
-
-
 def _run(engine: str, data: dict, name: str, workdir: Path, **labels) -> dict:
     row, _ = run_engine(engine, scene_from_dict(copy.deepcopy(data), name), workdir)
     keep = (
@@ -93,17 +81,6 @@ def _run(engine: str, data: dict, name: str, workdir: Path, **labels) -> dict:
     return {"scene": name, **labels, **{k: row[k] for k in keep}}
 
 
-def _steps(data: dict):
-    """Return dt(factor): factor times the automatic step, an even number of steps per period.
-
-    (LAMMPS' wall wiggle needs whole half periods.)
-    """
-    scene = scene_from_dict(copy.deepcopy(data))
-    period = scene.drive.period
-    per_period = time_step(scene.column, scene.drive, scene.run)[2]
-    return lambda factor: period / (2 * max(1, round(per_period / factor / 2)))
-
-
 def _error(rows: list[dict], reference: float) -> list[dict]:
     for row in rows:
         row["relative_error"] = abs(row["reciprocal_response"] / reference - 1)
@@ -118,16 +95,16 @@ def scene_study(
     ``engines``: (beadcol's own engine, the external engines to run beside it).
     """
     own, externals = engines
-    step = _steps(data)
+    step = files.step_of(data)
     window_periods = 20 if max(periods) >= 20 else max(periods)
     ref_step = _run(
-        own, _variant(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
+        own, files.with_run(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
     )["reciprocal_response"]
     series = [(own, factors)] + [(e, factors[-EXTERNAL_STEPS:]) for e in externals]
     steps = [
         _run(
             engine,
-            _variant(data, step(f), window_periods, "hann"),
+            files.with_run(data, step(f), window_periods, "hann"),
             name,
             workdir,
             kind="time step",
@@ -139,7 +116,10 @@ def scene_study(
     ]
     for engine in externals:  # each engine against its own converged step
         ref_ext = _run(
-            engine, _variant(data, step(REFERENCE_STEP), window_periods, "hann"), name, workdir
+            engine,
+            files.with_run(data, step(REFERENCE_STEP), window_periods, "hann"),
+            name,
+            workdir,
         )
         for row in steps:
             if row["method"] == engine:
@@ -148,7 +128,7 @@ def scene_study(
         row["relative_error"] = abs(row["reciprocal_response"] / row.get("reference", ref_step) - 1)
     ref_window = _run(
         own,
-        _variant(data, None, REFERENCE_PERIODS * max(periods) // 80, "hann"),
+        files.with_run(data, None, REFERENCE_PERIODS * max(periods) // 80, "hann"),
         name,
         workdir,
     )["reciprocal_response"]
@@ -156,7 +136,7 @@ def scene_study(
         [
             _run(
                 own,
-                _variant(data, None, p, w),
+                files.with_run(data, None, p, w),
                 name,
                 workdir,
                 kind="window",
@@ -171,7 +151,7 @@ def scene_study(
     # the converged reference of the scene: fine step, long window
     ref = _run(
         own,
-        _variant(data, step(REFERENCE_STEP), REFERENCE_PERIODS * max(periods) // 80, "hann"),
+        files.with_run(data, step(REFERENCE_STEP), REFERENCE_PERIODS * max(periods) // 80, "hann"),
         name,
         workdir,
     )["reciprocal_response"]
@@ -179,7 +159,7 @@ def scene_study(
         [
             _run(
                 own,
-                _variant(data, step(f), p, w),
+                files.with_run(data, step(f), p, w),
                 name,
                 workdir,
                 kind="setting",
@@ -215,7 +195,7 @@ def scene_study(
         for engine in externals:
             ext = _run(
                 engine,
-                _variant(data, step(best["factor"]), best["periods"], window),
+                files.with_run(data, step(best["factor"]), best["periods"], window),
                 name,
                 workdir,
             )

@@ -36,7 +36,6 @@ import numpy as np
 import pandas as pd
 
 from beadcol.engines import Engine, get, names, run_engine, scene_from_dict
-from beadcol.model.solver import time_step
 from beadcol.scene import SceneError
 from beadcol.studies import files
 from beadcol.tables import write_table
@@ -90,24 +89,6 @@ def load_study() -> Study:
 
 
 # --- steps, runs ----------------------------------------------------------------------------
-
-
-def step_of(data: dict):
-    """Return dt(factor) (s): factor x dt_auto, rounded to period / M with M even."""
-    scene = scene_from_dict(copy.deepcopy(data))
-    per_period = time_step(scene.column, scene.drive, scene.run)[2]
-    period = scene.drive.period
-    return lambda factor: period / (2 * max(1, round(per_period / factor / 2)))
-
-
-def with_step(data: dict, dt: float | None = None, periods: float | None = None) -> dict:
-    """Copy a scene dict with the time step dt (s) and the measured periods set."""
-    out = copy.deepcopy(data)
-    if dt is not None:
-        out["run"]["dt"] = dt
-    if periods is not None:
-        out["run"]["periods"] = periods
-    return out
 
 
 def left_out(engines: Sequence, data: dict) -> tuple[dict[str, type[Engine]], dict[str, str]]:
@@ -254,10 +235,10 @@ def _bar(total: int, enabled: bool):
 
 def converged(study: Study, cls: type[Engine], work: Path, bar) -> list[dict]:
     """Run one engine at the reference steps; the rows carry its Richardson limit."""
-    step, runs = step_of(study.scene), []
+    step, runs = files.step_of(study.scene), []
     for f in study.reference_factors:
         bar.set_description(f"{cls.name} reference, dt = {f:g} dt_auto")
-        runs.append(one_run(cls, with_step(study.scene, step(f)), work, f)[0])
+        runs.append(one_run(cls, files.with_run(study.scene, step(f)), work, f)[0])
         bar.update()
     limit, spread = math.nan, math.nan
     if all(r["status"] == "ok" for r in runs):
@@ -271,7 +252,7 @@ def converged(study: Study, cls: type[Engine], work: Path, bar) -> list[dict]:
 def warm_up(data: dict, cls: type[Engine], work: Path, factor: float, bar) -> None:
     """Run one measured period first, untimed (numba compiles, caches fill)."""
     bar.set_description(f"{cls.name} warm-up")
-    one_run(cls, with_step(data, step_of(data)(factor), 1), work, factor)
+    one_run(cls, files.with_run(data, files.step_of(data)(factor), 1), work, factor)
     bar.update()
 
 
@@ -293,7 +274,7 @@ def run_workprecision(
     ref_cls = get(study.reference)
     if ref_cls.unavailable():
         raise RuntimeError(f"the study needs {study.reference}: {ref_cls.unavailable()}")
-    step, factors = step_of(data), study.factors["quick" if quick else "full"]
+    step, factors = files.step_of(data), study.factors["quick" if quick else "full"]
     own = [ref_cls] + [c for n, c in classes.items() if not c.external and n != ref_cls.name]
     rows, trajectories, reference = [], {}, []
     total = len(classes) * (len(factors) + 1) + len(own) * (len(study.reference_factors) + 1)
@@ -310,7 +291,7 @@ def run_workprecision(
             warm_up(data, cls, work, max(factors), bar)
             for f in factors:
                 bar.set_description(f"{name}, dt = {f:g} dt_auto")
-                row, trajectories[name, f] = one_run(cls, with_step(data, step(f)), work, f)
+                row, trajectories[name, f] = one_run(cls, files.with_run(data, step(f)), work, f)
                 row["signed_error"] = row["reciprocal_response"] / r_ref - 1
                 row["relative_error"] = abs(row["signed_error"])
                 rows.append(row)
@@ -355,7 +336,8 @@ def summary_text(study: Study, frames: dict, scene, quick: bool) -> str:
         f"Scene: N = {col.n_beads} beads, {drv.kind} drive, {col.contact_law.name}"
         f"{', clipped' if col.clip_attractive else ''}, Omega = {scene.Omega:.3g}, "
         f"Gamma = {scene.Gamma:.3g}, {scene.run.transient_periods:g} transient and "
-        f"{scene.run.periods:g} measured periods; dt_auto = {step_of(study.scene)(1.0):.6g} s.",
+        f"{scene.run.periods:g} measured periods; "
+        f"dt_auto = {files.step_of(study.scene)(1.0):.6g} s.",
         "",
         f"Converged reference: {study.reference} at dt = "
         + ", ".join(f"{f:g}" for f in study.reference_factors)

@@ -123,7 +123,7 @@ def kratos_material(scene: Scene) -> Material:
 class Inputs:
     """The files of one run and what the runner records."""
 
-    folder: Path
+    path: Path  # the project parameters, in the run's folder
     steps: int
     first_measured: int
     dt: float
@@ -261,4 +261,4 @@ def write_inputs(scene: Scene, folder: Path) -> Inputs:
     record = {"steps": n_end, "below": below, "record_file": "top.txt",
               "gamma_file": "gamma.json"}  # fmt: skip
     (folder / "record.json").write_text(json.dumps(record, indent=1))
-    return Inputs(folder, n_end, n_trans, dt, below, material)
+    return Inputs(folder / "ProjectParametersDEM.json", n_end, n_trans, dt, below, material)

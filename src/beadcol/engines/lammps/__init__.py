@@ -8,15 +8,15 @@ from __future__ import annotations
 
 import ctypes
 import sys
-import time
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 
-from beadcol.engines.base import Engine, Outcome
+from beadcol.engines.base import Row
+from beadcol.engines.external import ExternalCode
 from beadcol.engines.lammps.deck import PAIR_STYLES, Deck, lammps_coefficients, render
-from beadcol.engines.recorded import measure_heights, trouble
+from beadcol.engines.lammps.deck import lacks as deck_lacks
 from beadcol.scene import OptionSection, Scene
 
 __all__ = ["PAIR_STYLES", "Deck", "LammpsEngine", "lammps_coefficients", "render"]
@@ -96,7 +96,7 @@ def recorded(lmp, name: str, n: int) -> np.ndarray:
     return z
 
 
-class LammpsEngine(Engine):
+class LammpsEngine(ExternalCode):
     """LAMMPS' GRANULAR package through its Python module, in the harness' process.
 
     The deck is rendered from the templates beside this module (``deck.render``); the top
@@ -106,26 +106,26 @@ class LammpsEngine(Engine):
     name = "lammps"
     description = "LAMMPS (GRANULAR package) through its Python module"
     scheme = "velocity-verlet-lammps"
-    external = True
     options = OptionSection("lammps", {"pair_style": PAIR_STYLES[0]},
                             {"pair_style": PAIR_STYLES}, in_scene_id=True)  # fmt: skip
     columns = ("lammps_version", "pair_style")
 
-    @classmethod
-    def version(cls) -> str:
-        """LAMMPS' version date, as the library reports it."""
-        return lammps_info()["version"]
+    inputs_name = "deck"
+    label = "LAMMPS"
+    record = "memory"  # how the deck records the top bead (see deck.render)
 
     @classmethod
-    def unavailable(cls) -> str:
-        """Why LAMMPS cannot run: the module or a needed style missing ('' if it can)."""
+    def probe(cls) -> tuple[str, str]:
+        """LAMMPS' version date, as the library reports it, and why it cannot run ('' if it can).
+
+        It cannot when the module or a needed style is missing, or the library fails to load.
+        """
         try:
-            check_lammps()
+            return check_lammps(), ""
+        except LammpsUnavailable as err:
+            return "", str(err)
         except Exception as err:  # noqa: BLE001 - a library that fails to load, too
-            return (
-                str(err) if isinstance(err, LammpsUnavailable) else f"{type(err).__name__}: {err}"
-            )
-        return ""
+            return "", f"{type(err).__name__}: {err}"
 
     @classmethod
     def info(cls) -> list[str]:
@@ -133,35 +133,25 @@ class LammpsEngine(Engine):
         styles = lammps_info()["styles"]
         return [f"{style:24} {'yes' if ok else 'MISSING'}" for style, ok in styles.items()]
 
-    record = "memory"  # how the deck records the top bead (see deck.render)
+    def write(self, scene: Scene, folder: Path) -> Deck:
+        """Render the scene's deck and data file (``deck.render``)."""
+        return render(scene, folder, self.record)
 
-    def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
-        """One row, and the top bead's z(t) when the scene asks for it."""
-        row = self.row(scene)
+    def row(self, scene: Scene) -> Row:
+        """Return the row with the pair style and LAMMPS' version filled in."""
+        row = super().row(scene)
         row["pair_style"] = self.options_of(scene)["pair_style"]
-        row["lammps_version"] = row["engine_version"] = self.version()
-        start = time.perf_counter()
-        workdir = Path(workdir) / f"{self.name}_{scene.scene_id}"
+        row["lammps_version"] = self.version()
+        return row
 
-        def failed(reason: str) -> Outcome:
-            row["wall_time_s"] = time.perf_counter() - start
-            return self.failed(row, reason)
+    @classmethod
+    def lacks(cls, scene: Scene) -> str:
+        """Why the deck cannot express the scene: a law its pair style lacks, a ramped wall."""
+        return deck_lacks(scene)
 
-        try:
-            deck = render(scene, workdir, self.record)
-        except ValueError as err:
-            return failed(str(err))
-        row["dt"], row["steps"] = deck.dt, deck.steps
-        try:
-            z, below = self.simulate(deck, workdir / "log.lammps")
-        except Exception as err:  # noqa: BLE001 - a LAMMPS error is a failed row
-            where = f"LAMMPS {row['engine_version']}"
-            return failed(f"{where}: {' '.join(str(err).split())} (deck {deck.path})")
-        row["wall_time_s"] = time.perf_counter() - start
-        return self.measure(row, scene, deck, z, below)
-
-    def simulate(self, deck: Deck, log: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    def simulate(self, deck: Deck) -> tuple[np.ndarray, np.ndarray | None]:
         """Run the deck in this process; the recorded top heights (and the bead's below)."""
+        log = deck.path.parent / "log.lammps"
         lmp = None
         try:
             lmp = open_deck(deck, log)
@@ -174,10 +164,3 @@ class LammpsEngine(Engine):
             if lmp is not None:
                 lmp.close()
         return z, below
-
-    def measure(self, row, scene: Scene, deck: Deck, z, below) -> Outcome:
-        """Measure the recorded heights as the native engine is measured."""
-        why = trouble(z, below, scene, deck.dt)
-        if why:
-            return self.failed(row, f"LAMMPS: {why} (deck {deck.path})")
-        return measure_heights(row, scene, deck.dt, deck.first_measured, z, below)

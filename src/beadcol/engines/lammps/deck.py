@@ -71,9 +71,15 @@ def coefficients(col, drive_kind: str) -> dict:
     return out
 
 
-def _law_words(scene: Scene) -> dict:
-    """Return the deck's words for the law; refuse a law the pair style lacks."""
-    return law_words(scene.column.contact_law, pair_style(scene))
+def lacks(scene: Scene) -> str:
+    """Why a deck cannot express the scene: a law its pair style lacks, a ramped wall."""
+    if scene.drive.kind == "wall" and scene.drive.ramp_periods > 0:
+        return "LAMMPS' wall wiggle cannot ramp the amplitude: set drive.ramp_periods = 0"
+    try:
+        law_words(scene.column.contact_law, pair_style(scene))
+    except ValueError as err:
+        return str(err)
+    return ""
 
 
 def law_words(law, style: str) -> dict:
@@ -132,11 +138,10 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     dt, _, _, n_trans, n_end = schedule(col, drv, run)
     wall = drv.kind == "wall"
     damped = col.contact_law.damped
-    words = _law_words(scene)
-    if wall and drv.ramp_periods > 0:
-        raise ValueError(
-            "LAMMPS' wall wiggle cannot ramp the amplitude: set drive.ramp_periods = 0"
-        )
+    why = lacks(scene)
+    if why:
+        raise ValueError(why)
+    words = law_words(scene.column.contact_law, pair_style(scene))
     t_ramp = drv.ramp_periods * drv.period
     ramp0 = 0.0 if t_ramp > 0 else 1.0
     z_start = drv.amplitude * ramp0 * math.cos(drv.phase)

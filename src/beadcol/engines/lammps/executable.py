@@ -17,13 +17,13 @@ from __future__ import annotations
 
 import re
 import subprocess
-import time
 from datetime import datetime
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 
+from beadcol.engines.external import failure, run_code
 from beadcol.engines.lammps import LammpsEngine
 from beadcol.engines.lammps.deck import Deck
 from beadcol.scene import SceneError
@@ -63,38 +63,26 @@ class LammpsExecutable(LammpsEngine):
     timeout_s: float = 3600.0
 
     @classmethod
-    def version(cls) -> str:
-        """Return the executable's version date, from its banner."""
-        return _probe(cls.command)[0]
-
-    @classmethod
-    def unavailable(cls) -> str:
-        """Why the command cannot run LAMMPS here ('' when it can)."""
-        return _probe(cls.command)[1]
+    def probe(cls) -> tuple[str, str]:
+        """Return the executable's version date, from its banner, and why it cannot run."""
+        return _probe(cls.command)
 
     @classmethod
     def info(cls) -> list[str]:
         """Return the command line."""
         return [f"command: {' '.join(cls.command)}"]
 
-    def simulate(self, deck: Deck, log: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    def simulate(self, deck: Deck) -> tuple[np.ndarray, np.ndarray | None]:
         """Run the executable on the deck; the heights it printed."""
         folder = deck.path.parent
         record = folder / "top.txt"
         record.unlink(missing_ok=True)
-        start = time.monotonic()
-        try:
-            done = subprocess.run([*self.command, "-in", deck.path.name, "-log", log.name],
-                                  cwd=folder, capture_output=True, text=True,
-                                  timeout=self.timeout_s, stdin=subprocess.DEVNULL)  # fmt: skip
-        except subprocess.TimeoutExpired:
-            raise RuntimeError(f"timed out after {time.monotonic() - start:.0f} s") from None
-        text = done.stdout + done.stderr
-        errors = [ln for ln in text.splitlines() if "ERROR" in ln]
-        if done.returncode != 0 or errors:
-            why = errors[-1] if errors else f"exit status {done.returncode}"
+        command = [*self.command, "-in", deck.path.name, "-log", "log.lammps"]
+        done = run_code(command, folder, self.timeout_s, "screen.txt")
+        why = failure(done, "ERROR")
+        if why:
             raise RuntimeError(why)
-        values = np.loadtxt(record, comments="#", ndmin=2)
+        values = np.loadtxt(record, comments="#", ndmin=2) if record.exists() else np.empty((0, 1))
         if values.shape[0] == deck.steps:  # fix print starts at step 1: step 0 is the data file
             first = np.array([[deck.z_start_top, deck.z_start_below]])[:, : values.shape[1]]
             values = np.vstack([first, values])

@@ -37,11 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from beadcol.engines.base import Engine, Outcome
+from beadcol.engines.external import ExternalCode, failure, run_code
 from beadcol.engines.inputs import fill, number
 from beadcol.engines.lammps import LammpsEngine
 from beadcol.engines.lammps.deck import SAFE_PATH, coefficients
-from beadcol.engines.recorded import measure_heights, trouble
 from beadcol.model.params import Column, ContactLaw
 from beadcol.model.solver import schedule
 from beadcol.scene import Scene
@@ -199,25 +198,49 @@ def render(scene: Scene, workdir: Path) -> Deck:
                 float(rest_atoms[-2]) if below else 0.0, z_start)  # fmt: skip
 
 
-class LiggghtsEngine(Engine):
+def run_deck(deck: Deck, timeout_s: float) -> None:
+    """Run liggghts on the deck in its folder (RuntimeError: why it failed)."""
+    folder = deck.path.parent
+    (folder / "top.txt").unlink(missing_ok=True)
+    # (not -screen none: LIGGGHTS 3.8.0 then crashes reading the mesh)
+    command = [EXECUTABLE, "-in", deck.path.name, "-log", "log.liggghts", "-echo", "none"]
+    why = failure(run_code(command, folder, timeout_s, "screen.txt"), "ERROR")
+    if why:
+        raise RuntimeError(why)
+
+
+def read_heights(deck: Deck) -> tuple[np.ndarray, np.ndarray | None]:
+    """Return the heights (m) of the deck's record: printed displacements from rest, steps 1..n."""
+    path = deck.path.parent / "top.txt"
+    if not path.exists():
+        raise RuntimeError("no record top.txt written")
+    u = np.loadtxt(path, comments="#", ndmin=2)
+    u = np.vstack([np.full((1, u.shape[1]), deck.u_start), u])  # step 0: the data file
+    if u.shape[0] != deck.steps + 1:
+        raise RuntimeError(f"recorded {u.shape[0]} samples, expected {deck.steps + 1}")
+    below = u[:, 1] + deck.z_rest_below if deck.below_id else None
+    return u[:, 0] + deck.z_rest_top, below
+
+
+class LiggghtsEngine(ExternalCode):
     """LIGGGHTS-PUBLIC, the executable ``liggghts`` on a deck of its own."""
 
     name = "liggghts"
     description = "LIGGGHTS-PUBLIC (executable liggghts)"
     scheme = "velocity-verlet-lammps+secant-drive"
-    external = True
-    timeout_s = 3600.0  # a run longer than this is a failed row
+    label = "LIGGGHTS"
+    inputs_name = "deck"
     columns = ("liggghts_model",)
 
     @classmethod
-    def version(cls) -> str:
-        """LIGGGHTS' version, from its banner."""
-        return _probe()[0]
+    def probe(cls) -> tuple[str, str]:
+        """LIGGGHTS' version, from its banner, and why it cannot run ('' when it can)."""
+        return _probe()
 
     @classmethod
-    def unavailable(cls) -> str:
-        """Why ``liggghts`` cannot run here ('' when it can)."""
-        return _probe()[1]
+    def scheme_of(cls, scene: Scene) -> str:
+        """Return the mesh wall's secant scheme, or native's for a bead moved as in LAMMPS."""
+        return cls.scheme if scene.drive.kind == "wall" else LammpsEngine.scheme
 
     @classmethod
     def lacks(cls, scene: Scene) -> str:
@@ -235,69 +258,18 @@ class LiggghtsEngine(Engine):
         """Return the executable and the laws it expresses."""
         return [f"executable: {shutil.which(EXECUTABLE)}", f"laws: {LAWS}"]
 
-    def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
-        """Run the deck with ``liggghts``; one row, and z(t) of the top bead if asked."""
-        row = self.row(scene)
-        row["engine_version"] = self.version()
-        # the driven bead moves as in LAMMPS: the native scheme
-        row["scheme"] = self.scheme if scene.drive.kind == "wall" else LammpsEngine.scheme
-        start = time.perf_counter()
-        folder = Path(workdir) / f"{self.name}_{scene.scene_id}"
-        where = f"LIGGGHTS {row['engine_version']}"
-        why = self.lacks(scene)
-        if why:
-            return self.failed(row, why)
-        try:
-            deck = render(scene, folder)
-        except ValueError as err:
-            return self.failed(row, str(err))
-        row["liggghts_model"] = re.search(r"gran model (\S+)", deck.path.read_text()).group(1)
-        row["dt"], row["steps"] = deck.dt, deck.steps
-        try:
-            u, u_below = self.simulate(deck, self.timeout_s)
-        except RuntimeError as err:
-            row["wall_time_s"] = time.perf_counter() - start
-            return self.failed(row, f"{where}: {err} (deck {deck.path})")
-        row["wall_time_s"] = time.perf_counter() - start
-        z = u + deck.z_rest_top
-        below = u_below + deck.z_rest_below if u_below is not None else None
-        why = trouble(z, below, scene, deck.dt)
-        if why:
-            return self.failed(row, f"{where}: {why} (deck {deck.path})")
-        return measure_heights(row, scene, deck.dt, deck.first_measured, z, below)
+    def write(self, scene: Scene, folder: Path) -> Deck:
+        """Write the deck, data file and wall mesh (``render``)."""
+        return render(scene, folder)
 
-    @staticmethod
-    def simulate(deck: Deck, timeout_s: float, recorded: bool = True):
-        """Run liggghts on the deck; the printed displacements from rest (m), steps 0..n.
+    def describe(self, row, scene: Scene, inputs: Deck) -> None:
+        """Fill the LIGGGHTS normal model the deck uses."""
+        row["liggghts_model"] = law_values(scene.column, scene.drive.kind)["model"]
 
-        Returns (top, below) arrays (below None when not recorded), (None, None) without
-        ``recorded``.
-        """
-        folder = deck.path.parent
-        record = folder / "top.txt"
-        record.unlink(missing_ok=True)
-        # (not -screen none: LIGGGHTS 3.8.0 then crashes reading the mesh)
-        command = [EXECUTABLE, "-in", deck.path.name, "-log", "log.liggghts", "-echo", "none"]
-        try:
-            done = subprocess.run(command, cwd=folder, capture_output=True, text=True,
-                                  timeout=timeout_s, stdin=subprocess.DEVNULL)  # fmt: skip
-        except FileNotFoundError:
-            raise RuntimeError(f"{EXECUTABLE}: command not found") from None
-        except subprocess.TimeoutExpired:
-            raise RuntimeError(f"timed out after {timeout_s:.0f} s") from None
-        log = folder / "log.liggghts"
-        text = done.stdout + done.stderr + (log.read_text(errors="replace") if log.exists() else "")
-        errors = [ln for ln in text.splitlines() if "ERROR" in ln]
-        if done.returncode != 0 or errors or (recorded and not record.exists()):
-            raise RuntimeError(errors[-1] if errors else f"exit status {done.returncode}")
-        if not recorded:
-            return None, None
-        values = np.loadtxt(record, comments="#", ndmin=2)
-        if values.shape[0] == deck.steps:  # fix print starts at step 1: step 0 is the data file
-            values = np.vstack([np.full((1, values.shape[1]), deck.u_start), values])
-        if values.shape[0] != deck.steps + 1:
-            raise RuntimeError(f"recorded {values.shape[0]} samples, expected {deck.steps + 1}")
-        return values[:, 0], (values[:, 1] if deck.below_id else None)
+    def simulate(self, inputs: Deck) -> tuple[np.ndarray, np.ndarray | None]:
+        """Run liggghts on the deck; the recorded heights (m) at steps 0..n."""
+        run_deck(inputs, self.timeout_s)
+        return read_heights(inputs)
 
 
 _LOOP = re.compile(r"^Loop time of (\S+) on (\d+) procs for (\d+) steps", re.M)
@@ -321,7 +293,7 @@ def time_run(scene: Scene, workdir: Path, record: bool = True) -> dict:
         deck.path.write_text(re.sub(r"^fix\s+record\s.*\n", "", text, flags=re.M))
     start = time.perf_counter()
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    u, _ = LiggghtsEngine.simulate(deck, 3600.0, record)
+    run_deck(deck, LiggghtsEngine.timeout_s)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     process = time.perf_counter() - start
     log = (deck.path.parent / "log.liggghts").read_text(errors="replace")
@@ -329,7 +301,7 @@ def time_run(scene: Scene, workdir: Path, record: bool = True) -> dict:
     if not loops:
         raise RuntimeError(f"no 'Loop time' line in {deck.path.parent / 'log.liggghts'}")
     cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
-    z_top = float(u[-1]) + deck.z_rest_top if u is not None else math.nan
+    z_top = float(read_heights(deck)[0][-1]) if record else math.nan
     tail = log[log.rfind("Loop time of") :]
     breakdown = {"loop_seconds": float(loops[-1][0])} | {
         f"{name.lower()}_fraction": float(percent) / 100.0

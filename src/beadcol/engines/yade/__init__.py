@@ -21,14 +21,13 @@ from __future__ import annotations
 import re
 import shutil
 import subprocess
-import time
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 
-from beadcol.engines.base import Engine, Outcome
-from beadcol.engines.recorded import measure_heights, trouble
+from beadcol.engines.base import Outcome, Row
+from beadcol.engines.external import ExternalCode, failure, read_record, run_code
 from beadcol.engines.yade.script import LAWS, Script, render, yade_coefficients
 from beadcol.scene import Scene
 
@@ -54,32 +53,20 @@ def _probe() -> tuple[str, str]:
     return found.group(1), ""
 
 
-def last_error(text: str) -> str:
-    """Return the last line of Yade's output that names an error (else its last line)."""
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    errors = [ln for ln in lines if re.search(r"Error|error|Exception|Traceback", ln)]
-    return (errors or lines or ["no output"])[-1]
-
-
-class YadeEngine(Engine):
+class YadeEngine(ExternalCode):
     """Yade, the executable ``yade`` (``yade -n -x column.py``) on a script of its own."""
 
     name = "yade"
     description = "Yade DEM (executable yade): Hertz-Mindlin or ViscEl laws, a harmonic driver"
     scheme = SCHEME
-    external = True
-    timeout_s = 3600.0  # a run longer than this is a failed row
+    label = "Yade"
+    inputs_name = "script"
     columns = ("yade_version", "yade_law", "yade_run_s")
 
     @classmethod
-    def version(cls) -> str:
-        """Yade's version, from ``yade --version``."""
-        return _probe()[0]
-
-    @classmethod
-    def unavailable(cls) -> str:
-        """Why ``yade`` cannot run here ('' when it can)."""
-        return _probe()[1]
+    def probe(cls) -> tuple[str, str]:
+        """Yade's version, from ``yade --version``, and why it cannot run ('' when it can)."""
+        return _probe()
 
     @classmethod
     def lacks(cls, scene: Scene) -> str:
@@ -95,60 +82,30 @@ class YadeEngine(Engine):
         """Return the executable and the laws it expresses."""
         return [f"executable: {shutil.which(EXECUTABLE)}", f"laws: {LAWS}"]
 
-    def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
-        """Run the script with ``yade``; one row, and z(t) of the top bead if asked."""
-        row = self.row(scene)
-        row["yade_version"] = row["engine_version"] = self.version()
-        start = time.perf_counter()
-        folder = Path(workdir).resolve() / f"{self.name}_{scene.scene_id}"
-        where = f"Yade {row['engine_version']}"
+    def write(self, scene: Scene, folder: Path) -> Script:
+        """Write the scene's script and its heights (``script.render``)."""
+        return render(scene, folder)
 
-        def failed(reason: str) -> Outcome:
-            row["wall_time_s"] = time.perf_counter() - start
-            return self.failed(row, reason)
-
-        try:
-            script = render(scene, folder)
-        except ValueError as err:
-            return failed(str(err))
-        row["yade_law"] = ("Law2_ScGeom_MindlinPhys_Mindlin" if script.law == "hertz"
+    def describe(self, row: Row, scene: Scene, inputs: Script) -> None:
+        """Fill Yade's version and the contact law class the script uses."""
+        row["yade_version"] = row["engine_version"]
+        row["yade_law"] = ("Law2_ScGeom_MindlinPhys_Mindlin" if inputs.law == "hertz"
                            else "Law2_ScGeom_ViscElPhys_Basic")  # fmt: skip
-        row["dt"], row["steps"] = script.dt, script.steps
-        try:
-            z, below = self.simulate(script, self.timeout_s)
-        except RuntimeError as err:
-            return failed(f"{where}: {err} (script {script.path})")
-        row["wall_time_s"] = time.perf_counter() - start
-        row["yade_run_s"] = float((folder / "run_seconds.txt").read_text())
-        return self.measure(row, scene, script, z, below)
 
-    @staticmethod
-    def simulate(script: Script, timeout_s: float) -> tuple[np.ndarray, np.ndarray | None]:
-        """Run yade on the script; the recorded heights (m) at steps 0..n (and the body's below)."""
-        folder = script.path.parent
-        record = folder / "top.txt"
-        record.unlink(missing_ok=True)
-        command = [EXECUTABLE, "-n", "-j", "1", "-x", script.path.name]
-        try:
-            done = subprocess.run(command, cwd=folder, capture_output=True, text=True,
-                                  timeout=timeout_s, stdin=subprocess.DEVNULL)  # fmt: skip
-        except FileNotFoundError:
-            raise RuntimeError(f"{EXECUTABLE}: command not found") from None
-        except subprocess.TimeoutExpired:
-            raise RuntimeError(f"timed out after {timeout_s:.6g} s") from None
-        (folder / "yade.log").write_text(done.stdout + done.stderr)
-        if done.returncode != 0 or not record.exists():
-            why = last_error(done.stderr or done.stdout)
-            raise RuntimeError(f"exit status {done.returncode}: {why}")
-        values = np.loadtxt(record, ndmin=2)
-        if values.shape[0] != script.steps + 1:
-            raise RuntimeError(f"recorded {values.shape[0]} samples, expected {script.steps + 1}")
-        return values[:, 0], (values[:, 1] if script.below else None)
+    def simulate(self, inputs: Script) -> tuple[np.ndarray, np.ndarray | None]:
+        """Run yade on the script; the recorded heights (m) at steps 0..n (and the one's below)."""
+        folder = inputs.path.parent
+        (folder / "top.txt").unlink(missing_ok=True)
+        command = [EXECUTABLE, "-n", "-j", "1", "-x", inputs.path.name]
+        done = run_code(command, folder, self.timeout_s, "yade.log")
+        if done.returncode != 0:  # (Yade's output names errors it survives, too)
+            raise RuntimeError(failure(done))
+        return read_record(folder / "top.txt", inputs.steps, inputs.below)
 
-    def measure(self, row, scene: Scene, script: Script, z, below) -> Outcome:
-        """Measure the recorded heights as every external code's are."""
-        below = below if scene.column.n_beads > 1 else None  # (the driver, for one bead)
-        why = trouble(z, below, scene, script.dt)
-        if why:
-            return self.failed(row, f"Yade: {why} (script {script.path})")
-        return measure_heights(row, scene, script.dt, script.first_measured, z, below)
+    def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
+        """Run as every external code runs, adding Yade's own time of the run (``yade_run_s``)."""
+        outcome = super().run(scene, workdir, progress)
+        timing = Path(workdir).resolve() / f"{self.name}_{scene.scene_id}" / "run_seconds.txt"
+        if timing.exists():
+            outcome.row["yade_run_s"] = float(timing.read_text())
+        return outcome

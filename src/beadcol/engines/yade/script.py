@@ -115,7 +115,7 @@ class Script:
     steps: int
     first_measured: int
     dt: float
-    below: bool  # the record holds the height of the body below the top bead too
+    below: bool  # the record holds the height of the bead below the top one too
     law: str  # "hertz" or "hooke"
 
 
@@ -139,9 +139,11 @@ def render(scene: Scene, workdir: Path) -> Script:
         "phase": number(drv.phase), "omega": number(drv.omega), "t_ramp": number(t_ramp),
     }  # fmt: skip
     values.update({key: number(v) for key, v in law.items() if key != "law"})
+    # the body below the top bead: a bead, or the driven bead (a wall is no body to record)
+    below = run.separation and (col.n_beads > 1 or drv.kind == "bead")
     flags = {"hertz": law["law"] == "hertz", "hooke": law["law"] == "hooke",
              "damped": col.contact_law.damped, "wall": drv.kind == "wall",
-             "bead": drv.kind == "bead", "below": run.separation, "ramp": t_ramp > 0}  # fmt: skip
+             "bead": drv.kind == "bead", "below": below, "ramp": t_ramp > 0}  # fmt: skip
     path = workdir / "column.py"
     path.write_text(fill(TEMPLATE, flags, values))
-    return Script(path, n_end, n_trans, dt, run.separation, law["law"])
+    return Script(path, n_end, n_trans, dt, below, law["law"])

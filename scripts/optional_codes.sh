@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Install from Debian the DEM codes beadcol drives that are missing here (needs root):
+# LAMMPS (lmp) with Open MPI (mpirun), LIGGGHTS-PUBLIC (liggghts), Yade (yade, ~740 MB).
+# KRATOS DEM comes from PyPI with the test extras (pip install -e '.[test]').
+set -euo pipefail
+missing=()
+for pair in lmp:lammps mpirun:openmpi-bin liggghts:liggghts yade:yade; do
+    command -v "${pair%%:*}" >/dev/null || missing+=("${pair#*:}")
+done
+if ((${#missing[@]})); then
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi

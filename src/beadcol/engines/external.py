@@ -1,0 +1,204 @@
+"""External codes as engines: one run of input files, a record of heights, one measurement.
+
+Every external engine (LAMMPS, LIGGGHTS, Yade, KRATOS) is an :class:`ExternalCode`: it
+writes the scene's input files (``write``), runs the code on them (``simulate``), which
+records the top bead's height (and the one's below) every step, and the harness checks and
+measures that record as native is measured (``trouble``, ``measure_heights``). A subclass
+gives ``probe`` (version and why it cannot run), ``write`` and ``simulate``, and may fill its
+own columns (``describe``) and name the scheme a scene runs (``scheme_of``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+import time
+from pathlib import Path
+from typing import ClassVar, Protocol
+
+import numpy as np
+
+from beadcol.engines.base import Engine, Outcome, Row
+from beadcol.model.response import response_from_samples
+from beadcol.scene import Scene
+
+
+class Inputs(Protocol):
+    """What a code's input writer returns: its main file, and the run's steps and dt (s)."""
+
+    path: Path
+    steps: int
+    first_measured: int
+    dt: float
+
+
+def trouble(z: np.ndarray, below: np.ndarray | None, scene: Scene, dt: float) -> str:
+    """Return what makes recorded absolute heights untrustworthy ('' when nothing does).
+
+    A drive step below ten times the spacing of doubles at the top's height is lost to
+    round-off; an overlap beyond the bead radius is outside the contact law's range.
+    """
+    if not np.all(np.isfinite(z)) or (below is not None and not np.all(np.isfinite(below))):
+        return "non-finite positions"
+    drive_step = scene.drive.amplitude * scene.drive.omega * dt
+    spacing = float(np.spacing(np.max(np.abs(z))))
+    if drive_step < 10 * spacing:
+        return (
+            f"the drive moves the beads by {drive_step:.3g} m per step, below ten times the "
+            f"spacing {spacing:.3g} m of doubles at the top's height: lost to round-off"
+        )
+    radius = scene.column.radius
+    if below is not None and np.max(2 * radius - (z - below)) > radius:
+        return "the top contact's overlap exceeded the bead radius"
+    return ""
+
+
+def measure_heights(row: Row, scene: Scene, dt: float, first_measured: int, z: np.ndarray,
+                    below: np.ndarray | None) -> Outcome:  # fmt: skip
+    """Fill the row's response and separation from the top bead's z(t_n) (m), n = 0..steps.
+
+    below: the height (m) of the bead below the top one (None for one bead on the wall).
+    Returns the outcome, with the trajectory when the scene asks for it.
+    """
+    col, drv, run = scene.column, scene.drive, scene.run
+    n0, steps = first_measured, z.size - 1
+    if run.response:
+        u = z[n0:] - col.rest_heights(drv.kind)[-1]
+        rr, phase, spread = response_from_samples(
+            u, n0, dt, drv.omega, drv.phase, drv.amplitude, run.window
+        )
+        row.update(reciprocal_response=rr, response_phase=phase, response_spread=spread)
+    if run.separation:
+        t = np.arange(n0, steps + 1) * dt
+        if below is None:  # one bead on the wall
+            xi = col.radius - (z[n0:] - drv.amplitude * np.cos(drv.omega * t + drv.phase))
+        else:
+            xi = 2 * col.radius - (z[n0:] - below[n0:])
+        opened = np.flatnonzero(xi <= 0.0)
+        row["separated"] = bool(opened.size)
+        row["separation_time"] = t[opened[0]] if opened.size else math.nan
+    return Outcome(row, z if run.trajectory else None)
+
+
+ERROR_MARK = r"ERROR|Error|error|Exception|Traceback"
+
+
+def failure(done: subprocess.CompletedProcess, marker: str = ERROR_MARK) -> str:
+    """Return why a run failed, in one line ('' when it exited 0 with no error line).
+
+    The code's last error line (a line matching marker), else its exit status and its last
+    line of output.
+    """
+    lines = [" ".join(line.split()) for line in (done.stdout + done.stderr).splitlines()
+             if line.strip()]  # fmt: skip
+    marked = [line for line in lines if re.search(marker, line)]
+    if marked:
+        return marked[-1]
+    if done.returncode != 0:
+        return f"exit status {done.returncode}: {(lines or ['no output'])[-1]}"
+    return ""
+
+
+def run_code(command: list[str], folder: Path, timeout_s: float, log: str,
+             env: dict | None = None) -> subprocess.CompletedProcess:  # fmt: skip
+    """Run a code in folder, its output kept in ``folder/log``; RuntimeError: could not run it.
+
+    A missing command or a run past timeout_s (s) raises; the caller judges the exit status.
+    """
+    start = time.monotonic()
+    try:
+        done = subprocess.run(command, cwd=folder, capture_output=True, text=True,
+                              timeout=timeout_s, stdin=subprocess.DEVNULL, env=env)  # fmt: skip
+    except FileNotFoundError:
+        raise RuntimeError(f"{command[0]}: command not found") from None
+    except subprocess.TimeoutExpired:
+        raise RuntimeError(f"timed out after {time.monotonic() - start:.3g} s") from None
+    (folder / log).write_text(done.stdout + done.stderr)
+    return done
+
+
+def read_record(path: Path, steps: int, below: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    """Return the heights (m) a code wrote, one step a line (top, and below if recorded)."""
+    if not path.exists():
+        raise RuntimeError(f"no record {path.name} written")
+    values = np.loadtxt(path, comments="#", ndmin=2)
+    if values.shape[0] != steps + 1:
+        raise RuntimeError(f"recorded {values.shape[0]} samples, expected {steps + 1}")
+    return values[:, 0], (values[:, 1] if below else None)
+
+
+class ExternalCode(Engine):
+    """An external code run on input files written from the scene (see the module)."""
+
+    external = True
+    label: ClassVar[str] = ""  # the code's name in messages: "LIGGGHTS 3.8.0: ..."
+    inputs_name: ClassVar[str] = "inputs"  # what the messages call the main input file
+    timeout_s: ClassVar[float] = 3600.0  # a run longer than this is a failed row
+
+    @classmethod
+    def probe(cls) -> tuple[str, str]:
+        """Return (version, why the code cannot run here or '')."""
+        raise NotImplementedError
+
+    @classmethod
+    def version(cls) -> str:
+        """Return the code's version, as ``probe`` found it."""
+        return cls.probe()[0]
+
+    @classmethod
+    def unavailable(cls) -> str:
+        """Why the code cannot run here ('' when it can), as ``probe`` found it."""
+        return cls.probe()[1]
+
+    @classmethod
+    def scheme_of(cls, scene: Scene) -> str:
+        """Return the scheme the code runs on this scene (by default the class's)."""
+        return cls.scheme
+
+    def write(self, scene: Scene, folder: Path) -> Inputs:
+        """Write the scene's input files into folder (ValueError: the code cannot run it)."""
+        raise NotImplementedError
+
+    def simulate(self, inputs: Inputs) -> tuple[np.ndarray, np.ndarray | None]:
+        """Run the code; the top bead's heights (m) at steps 0..n, and the one's below or None.
+
+        RuntimeError with the reason when the run fails.
+        """
+        raise NotImplementedError
+
+    def describe(self, row: Row, scene: Scene, inputs: Inputs) -> None:
+        """Fill the engine's own columns (by default none)."""
+
+    def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
+        """One row, and the top bead's z(t) when the scene asks for it."""
+        row = self.row(scene)
+        row["engine_version"] = self.version()
+        row["scheme"] = self.scheme_of(scene)
+        start = time.perf_counter()
+        folder = Path(workdir).resolve() / f"{self.name}_{scene.scene_id}"
+
+        def failed(reason: str) -> Outcome:
+            row["wall_time_s"] = time.perf_counter() - start
+            return self.failed(row, reason)
+
+        why = self.lacks(scene)
+        if why:
+            return failed(why)
+        try:
+            inputs = self.write(scene, folder)
+        except ValueError as err:
+            return failed(str(err))
+        row["dt"], row["steps"] = inputs.dt, inputs.steps
+        self.describe(row, scene, inputs)
+        where = f"({self.inputs_name} {inputs.path})"
+        try:
+            z, below = self.simulate(inputs)
+        except RuntimeError as err:
+            version = f" {row['engine_version']}" if row["engine_version"] else ""
+            return failed(f"{self.label}{version}: {' '.join(str(err).split())} {where}")
+        row["wall_time_s"] = time.perf_counter() - start
+        why = trouble(z, below, scene, inputs.dt)
+        if why:
+            return self.failed(row, f"{self.label}: {why} {where}")
+        return measure_heights(row, scene, inputs.dt, inputs.first_measured, z, below)
