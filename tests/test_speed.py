@@ -142,3 +142,19 @@ def test_an_engine_without_a_timing_function_is_timed_through_run_engine(tmp_pat
     assert math.isnan(result["z_top"])  # no trajectory recorded
     # the native timing function integrates the same steps
     assert speed.measure(study, "native", scene, tmp_path)["steps"] == 200
+
+
+def test_codes_table_times_every_code_on_one_scene(quick):
+    """Every installed code on the restitution wall scene: the same steps and dt per N, a
+    positive cost, and native the cheapest per bead-step."""
+    _, frames = quick
+    codes = frames["codes"]
+    installed = {e for e in ("native", "lammps", "liggghts", "yade", "kratos")
+                 if not engines.get(e).unavailable()}  # fmt: skip
+    assert set(codes.engine) == installed
+    for _, group in codes.groupby("n_beads"):
+        assert group.steps.nunique() == 1
+        assert group.dt.nunique() == 1
+        assert np.all(group.ns_per_bead_step > 0)
+        native = group[group.engine == "native"].ns_per_bead_step.iloc[0]
+        assert native == group.ns_per_bead_step.min()

@@ -135,6 +135,9 @@ class ExternalCode(Engine):
     label: ClassVar[str] = ""  # the code's name in messages: "LIGGGHTS 3.8.0: ..."
     inputs_name: ClassVar[str] = "inputs"  # what the messages call the main input file
     timeout_s: ClassVar[float] = 3600.0  # a run longer than this is a failed row
+    # the column of the code's own timing of its step loop (s), which the run writes into
+    # run_seconds.txt in its folder ('' when it does not)
+    loop_column: ClassVar[str] = ""
 
     @classmethod
     def probe(cls) -> tuple[str, str]:
@@ -198,7 +201,24 @@ class ExternalCode(Engine):
             version = f" {row['engine_version']}" if row["engine_version"] else ""
             return failed(f"{self.label}{version}: {' '.join(str(err).split())} {where}")
         row["wall_time_s"] = time.perf_counter() - start
+        if self.loop_column:
+            row[self.loop_column] = float((folder / "run_seconds.txt").read_text())
         why = trouble(z, below, scene, inputs.dt)
         if why:
             return self.failed(row, f"{self.label}: {why} {where}")
         return measure_heights(row, scene, inputs.dt, inputs.first_measured, z, below)
+
+
+def time_loop(engine: type[ExternalCode], scene: Scene, workdir: Path) -> dict:
+    """Time one run of an external code that times its own step loop (``loop_column``).
+
+    Returns ``seconds`` (the code's own timing of its step loop), ``cpu_seconds`` (NaN: the
+    code's process is not this thread), ``steps``, ``dt`` (s), ``z_top`` (m; NaN unless the
+    scene records the trajectory) and ``compare`` {``process``: the whole run, s}.
+    """
+    row, z = engine().run(scene, workdir)
+    if row["status"] != "ok":
+        raise RuntimeError(f"{engine.name}: {row['message']}")
+    return {"seconds": row[engine.loop_column], "cpu_seconds": math.nan, "steps": row["steps"],
+            "dt": row["dt"], "z_top": float(z[-1]) if z is not None else math.nan,
+            "compare": {"process": row["wall_time_s"]}}  # fmt: skip

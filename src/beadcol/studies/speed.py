@@ -119,8 +119,9 @@ def load_study() -> Study:
     for mode in MODES:
         if mode not in data["sizes"] or mode not in data["steps"]:
             raise SceneError(f"{SOURCE}: sizes, steps: give both modes ({', '.join(MODES)})")
+    codes = data.get("codes", {}).get("engines", [])
     for engine in data["timing"]:
-        if engine not in classes:
+        if engine not in classes and engine not in codes:
             raise SceneError(f"{SOURCE}: timing.{engine}: not one of the study's engines")
     functions = {
         engine: files.hook(table["function"], f"{SOURCE}: timing.{engine}.function")
@@ -173,7 +174,11 @@ def scene_dict(study: Study, n_beads: int, damping: str, settings: dict | None =
 
 def speed_scene(study: Study, n_beads: int, damping: str, steps: int, settings=None) -> Scene:
     """Return the scaled scene whose run is exactly ``steps`` steps at the automatic dt."""
-    data = scene_dict(study, n_beads, damping, settings)
+    return exact_steps(scene_dict(study, n_beads, damping, settings), steps)
+
+
+def exact_steps(data: dict, steps: int) -> Scene:
+    """Return the scene of a dict whose run is exactly ``steps`` steps at the automatic dt."""
     data["run"]["periods"] = 1
     probe = scene_from_dict(data, "speed")
     per_period = schedule(probe.column, probe.drive, probe.run)[2]
@@ -185,9 +190,12 @@ def speed_scene(study: Study, n_beads: int, damping: str, steps: int, settings=N
     return scene
 
 
-def steps_for(study: Study, n_beads: int, quick: bool) -> int:
-    """Return the steps of one timed run: a fixed number of bead-steps, bounded, even."""
-    spec = study.data["steps"]["quick" if quick else "full"]
+def steps_for(study: Study, n_beads: int, quick: bool, table: dict | None = None) -> int:
+    """Return the steps of one timed run: a fixed number of bead-steps, bounded, even.
+
+    table: the modes' settings (the study's ``[steps]`` by default).
+    """
+    spec = (table or study.data["steps"])["quick" if quick else "full"]
     steps = min(spec["max"], max(spec["min"], spec["bead_steps"] / n_beads))
     return 2 * int(round(steps / 2))
 
@@ -241,6 +249,76 @@ def warm_up(study: Study, workdir: Path) -> None:
         for engine in study.engines:
             measure(study, engine, scene, workdir / f"warm_{engine}_{damping}")
             run_engine(engine, scene, workdir / f"warm_{engine}_{damping}")
+
+
+# --- every code on one scene they all express -----------------------------------------------
+
+
+def codes_text(codes: pd.DataFrame, left_out: list[str]) -> str:
+    """Return the Markdown section of the codes table."""
+    lines = [
+        "",
+        "## Every code on one scene (`codes.csv`)",
+        "",
+        "ns per bead-step of each code's own step loop; fixed cost: the whole run through the "
+        "code's process (start-up, input files, set-up) minus the loop, where it has one.",
+        "",
+        "| N | code | ns per bead-step | us per step | fixed cost (s) |",
+        "|---|---|---|---|---|",
+    ]
+    for r in codes.itertuples():
+        lines.append(f"| {r.n_beads} | {r.label} {r.version} | {r.ns_per_bead_step:.3g} | "
+                     f"{r.us_per_step:.3g} | {r.fixed_seconds:.3g} |")  # fmt: skip
+    lines += [f"- left out: {why}" for why in left_out]
+    return "\n".join(lines) + "\n"
+
+
+def codes_table(study: Study, workdir: Path, quick: bool, progress: bool):
+    """Return (table, left out): every engine of ``[codes]`` on one scene, at each N.
+
+    Each engine is timed by its timing function (its own step loop: native's sweeps,
+    LAMMPS' run command, LIGGGHTS' loop time, Yade's and KRATOS' timing of their loop), else
+    through ``run_engine``. Columns: n_beads, engine, label, steps, dt, ns_per_bead_step,
+    us_per_step, fixed_seconds (the whole run through its process minus the loop, where the
+    timing gives it), version. ``left out``: "engine: why" for engines that cannot run here
+    or cannot express the scene.
+    """
+    spec = study.data["codes"]
+    where = f"{SOURCE}: codes"
+    base = files.base_scene(spec["base"], where)
+    settings = files.settings(study.data["scene"].get("set", {}) | spec.get("set", {}), where)
+
+    def scene(n: int) -> Scene:
+        data = files.with_settings(base, settings | {"column.n_beads": n}, where)
+        return exact_steps(data, steps_for(study, n, quick, spec["steps"]))
+
+    sizes = spec["sizes"]["quick" if quick else "full"]
+    rows, left = [], []
+    for engine in spec["engines"]:
+        cls = get(engine)
+        why = cls.unavailable() or cls.lacks(scene(sizes[0]))
+        if why:
+            left.append(f"{engine}: {why}")
+            continue
+        measure(study, engine, exact_steps(files.with_settings(base, settings, where), 64),
+                workdir / f"warm_{engine}")  # fmt: skip
+        for n in sizes:
+            at = scene(n)
+            r = timed(study, engine, at, workdir / f"{engine}_N{n}", quick)
+            steps = r["steps"]
+            process = r.get("compare", {}).get("process", math.nan)
+            rows.append({"n_beads": n, "engine": engine, "label": study.label(engine),
+                         "steps": steps, "dt": r["dt"],
+                         "ns_per_bead_step": 1e9 * r["seconds"] / (n * steps),
+                         "us_per_step": 1e6 * r["seconds"] / steps,
+                         "fixed_seconds": process - r["seconds"],
+                         "version": cls.version()})  # fmt: skip
+            if progress:
+                print(
+                    f"codes: {engine:>9} N = {n:>5}, {steps} steps: "
+                    f"{rows[-1]['ns_per_bead_step']:8.3g} ns per bead-step"
+                )
+    return pd.DataFrame(rows), left
 
 
 # --- memory ---------------------------------------------------------------------------------
@@ -756,16 +834,17 @@ def run_speed(out_dir, quick: bool, progress: bool = True) -> dict[str, pd.DataF
         warm_up(study, work / "warm")
         speed, breakdowns = speed_tables(study, work / "speed", quick, progress)
         memory = memory_table(study, work / "memory", quick, progress)
+        codes, left_out = codes_table(study, work / "codes", quick, progress)
     linear = linear_table(study, quick)
     if progress:
         for r in linear.itertuples():
             print(f"linear N = {r.n_beads}, {r.n_frequencies} frequencies: {r.seconds:.4f} s")
     speed.attrs["load_start"] = load_start
-    text = summary_text(study, speed, breakdowns, memory, linear)
+    text = summary_text(study, speed, breakdowns, memory, linear) + codes_text(codes, left_out)
     speed.attrs["summary"] = text
     frames = {"speed": speed}
     frames |= {f"{engine}_breakdown": frame for engine, frame in breakdowns.items()}
-    frames |= {"memory": memory, "linear_cost": linear}
+    frames |= {"memory": memory, "linear_cost": linear, "codes": codes}
     for name, frame in frames.items():
         frame.to_csv(out / f"{name}.csv", index=False, float_format="%.6g")
     (out / "speed_summary.md").write_text(text)

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from beadcol.engines.base import Row
-from beadcol.engines.external import ExternalCode, failure, read_record, run_code
+from beadcol.engines.external import ExternalCode, failure, read_record, run_code, time_loop
 from beadcol.engines.kratos.inputs import Inputs, kratos_material, lacks, write_inputs
 from beadcol.scene import Scene
 
@@ -63,7 +63,8 @@ class KratosEngine(ExternalCode):
     description = "KRATOS Multiphysics DEM application, in a subprocess"
     scheme = "symplectic-euler+wall-ahead"
     label = "KRATOS"
-    columns = ("kratos_version", "kratos_e_pair", "kratos_e_wall")
+    columns = ("kratos_version", "kratos_e_pair", "kratos_e_wall", "kratos_run_s")
+    loop_column = "kratos_run_s"
 
     @classmethod
     def probe(cls) -> tuple[str, str]:
@@ -107,3 +108,8 @@ class KratosEngine(ExternalCode):
                 raise RuntimeError(f"KRATOS derived the {contact} damping ratio "
                                    f"{gamma[contact]:.17g}, not {wanted:.17g}")  # fmt: skip
         return read_record(folder / "top.txt", inputs.steps, inputs.record_below)
+
+
+def time_run(scene: Scene, workdir: Path) -> dict:
+    """Time one run for the speed study: Kratos's own loop time (``external.time_loop``)."""
+    return time_loop(KratosEngine, scene, workdir)

@@ -5,13 +5,15 @@ Executed by the kratos engine as ``python runner.py`` in the run's folder, which
 ``record.json`` (``steps``, ``below``, ``record_file``, ``gamma_file``). Writes the top bead's
 z (m) at t = n dt, n = 0..steps (and the bead's below it when ``below``), 17 significant
 digits, one step per line, and the damping ratios KRATOS derived from the restitution
-coefficients (``gamma_file``: pair and wall).
+coefficients (``gamma_file``: pair and wall), and the seconds of the solution loop alone
+(``run_seconds.txt``).
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import time
 
 
 def main() -> int:
@@ -51,7 +53,10 @@ def main() -> int:
     Kratos.Logger.GetDefaultOutput().SetSeverity(Kratos.Logger.Severity.WARNING)
     stage = ColumnStage(Kratos.Model(), parameters)
     stage.Initialize()
+    start = time.perf_counter()
     stage.RunSolutionLoop()
+    with open("run_seconds.txt", "w") as handle:  # the solution loop alone (s)
+        handle.write(repr(time.perf_counter() - start))
     with open(record["gamma_file"], "w") as handle:
         json.dump(stage.gamma, handle)
     with open(record["record_file"], "w") as handle:

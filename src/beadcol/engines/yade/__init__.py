@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from beadcol.engines.base import Outcome, Row
-from beadcol.engines.external import ExternalCode, failure, read_record, run_code
+from beadcol.engines.base import Row
+from beadcol.engines.external import ExternalCode, failure, read_record, run_code, time_loop
 from beadcol.engines.yade.script import LAWS, Script, render, yade_coefficients
 from beadcol.scene import Scene
 
@@ -62,6 +62,7 @@ class YadeEngine(ExternalCode):
     label = "Yade"
     inputs_name = "script"
     columns = ("yade_version", "yade_law", "yade_run_s")
+    loop_column = "yade_run_s"
 
     @classmethod
     def probe(cls) -> tuple[str, str]:
@@ -102,10 +103,7 @@ class YadeEngine(ExternalCode):
             raise RuntimeError(failure(done))
         return read_record(folder / "top.txt", inputs.steps, inputs.below)
 
-    def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
-        """Run as every external code runs, adding Yade's own time of the run (``yade_run_s``)."""
-        outcome = super().run(scene, workdir, progress)
-        timing = Path(workdir).resolve() / f"{self.name}_{scene.scene_id}" / "run_seconds.txt"
-        if timing.exists():
-            outcome.row["yade_run_s"] = float(timing.read_text())
-        return outcome
+
+def time_run(scene: Scene, workdir: Path) -> dict:
+    """Time one run for the speed study: Yade's own loop time (``external.time_loop``)."""
+    return time_loop(YadeEngine, scene, workdir)
