@@ -4,8 +4,9 @@ Every external engine (LAMMPS, LIGGGHTS, Yade, KRATOS) is an :class:`ExternalCod
 writes the scene's input files (``write``), runs the code on them (``simulate``), which
 records the top bead's height (and the one's below) every step, and the harness checks and
 measures that record as native is measured (``trouble``, ``measure_heights``). A subclass
-gives ``probe`` (version and why it cannot run), ``write`` and ``simulate``, and may fill its
-own columns (``describe``) and name the scheme a scene runs (``scheme_of``).
+gives ``probe`` (version and why it cannot run), ``write`` and ``simulate``, and may refuse
+what it cannot express (``check``), fill its own columns (``describe``) and name the scheme a
+scene runs (``scheme_of``).
 """
 
 from __future__ import annotations
@@ -153,6 +154,19 @@ class ExternalCode(Engine):
     def unavailable(cls) -> str:
         """Why the code cannot run here ('' when it can), as ``probe`` found it."""
         return cls.probe()[1]
+
+    @classmethod
+    def check(cls, scene: Scene) -> None:
+        """Raise ValueError saying what of the scene the code cannot express (default: none)."""
+
+    @classmethod
+    def lacks(cls, scene: Scene) -> str:
+        """Why the code cannot express the scene ('' when it can): ``check``'s ValueError."""
+        try:
+            cls.check(scene)
+        except ValueError as err:
+            return str(err)
+        return ""
 
     @classmethod
     def scheme_of(cls, scene: Scene) -> str:

@@ -26,7 +26,7 @@ import numpy as np
 
 from beadcol.engines.base import Row
 from beadcol.engines.external import ExternalCode, failure, read_record, run_code, time_loop
-from beadcol.engines.kratos.inputs import Inputs, kratos_material, lacks, write_inputs
+from beadcol.engines.kratos.inputs import Inputs, check, kratos_material, write_inputs
 from beadcol.scene import Scene
 
 __all__ = ["KratosEngine", "kratos_material", "write_inputs"]
@@ -72,9 +72,9 @@ class KratosEngine(ExternalCode):
         return _probe()
 
     @classmethod
-    def lacks(cls, scene: Scene) -> str:
-        """Why KRATOS cannot express the scene: a bead drive, a ramp, a law it lacks."""
-        return lacks(scene)
+    def check(cls, scene: Scene) -> None:
+        """Refuse a bead drive, a ramp, a law KRATOS lacks (``inputs.check``)."""
+        check(scene)
 
     @classmethod
     def info(cls) -> list[str]:

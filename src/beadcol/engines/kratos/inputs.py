@@ -232,21 +232,16 @@ def check_drive(scene: Scene) -> None:
         raise ValueError("KRATOS' rigid-face motion cannot ramp: set drive.ramp_periods = 0")
 
 
-def lacks(scene: Scene) -> str:
-    """Why KRATOS cannot express the scene: its drive or its contact law ('' when it can)."""
-    try:
-        check_drive(scene)
-        kratos_material(scene)
-    except ValueError as err:
-        return str(err)
-    return ""
+def check(scene: Scene) -> Material:
+    """Return the scene's KRATOS material; ValueError: a drive or a law KRATOS lacks."""
+    check_drive(scene)
+    return kratos_material(scene)
 
 
 def write_inputs(scene: Scene, folder: Path) -> Inputs:
     """Write the scene's KRATOS files into folder (ValueError: a scene KRATOS cannot run)."""
     col, drv, run = scene.column, scene.drive, scene.run
-    check_drive(scene)
-    material = kratos_material(scene)
+    material = check(scene)
     folder = Path(folder).resolve()
     folder.mkdir(parents=True, exist_ok=True)
     dt, _, _, n_trans, n_end = schedule(col, drv, run)

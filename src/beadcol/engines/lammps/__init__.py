@@ -15,8 +15,7 @@ import numpy as np
 
 from beadcol.engines.base import Row
 from beadcol.engines.external import ExternalCode
-from beadcol.engines.lammps.deck import PAIR_STYLES, Deck, lammps_coefficients, render
-from beadcol.engines.lammps.deck import lacks as deck_lacks
+from beadcol.engines.lammps.deck import PAIR_STYLES, Deck, check, lammps_coefficients, render
 from beadcol.scene import OptionSection, Scene
 
 __all__ = ["PAIR_STYLES", "Deck", "LammpsEngine", "lammps_coefficients", "render"]
@@ -145,9 +144,9 @@ class LammpsEngine(ExternalCode):
         return row
 
     @classmethod
-    def lacks(cls, scene: Scene) -> str:
-        """Why the deck cannot express the scene: a law its pair style lacks, a ramped wall."""
-        return deck_lacks(scene)
+    def check(cls, scene: Scene) -> None:
+        """Refuse a law the pair style lacks, a ramped wall (``deck.check``)."""
+        check(scene)
 
     def simulate(self, deck: Deck) -> tuple[np.ndarray, np.ndarray | None]:
         """Run the deck in this process; the recorded top heights (and the bead's below)."""

@@ -71,15 +71,13 @@ def coefficients(col, drive_kind: str) -> dict:
     return out
 
 
-def lacks(scene: Scene) -> str:
-    """Why a deck cannot express the scene: a law its pair style lacks, a ramped wall."""
+def check(scene: Scene) -> dict:
+    """Return the deck's words for the law (ValueError: a law the pair style lacks, a ramp)."""
     if scene.drive.kind == "wall" and scene.drive.ramp_periods > 0:
-        return "LAMMPS' wall wiggle cannot ramp the amplitude: set drive.ramp_periods = 0"
-    try:
-        law_words(scene.column.contact_law, pair_style(scene))
-    except ValueError as err:
-        return str(err)
-    return ""
+        raise ValueError(
+            "LAMMPS' wall wiggle cannot ramp the amplitude: set drive.ramp_periods = 0"
+        )
+    return law_words(scene.column.contact_law, pair_style(scene))
 
 
 def law_words(law, style: str) -> dict:
@@ -138,10 +136,7 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     dt, _, _, n_trans, n_end = schedule(col, drv, run)
     wall = drv.kind == "wall"
     damped = col.contact_law.damped
-    why = lacks(scene)
-    if why:
-        raise ValueError(why)
-    words = law_words(scene.column.contact_law, pair_style(scene))
+    words = check(scene)
     t_ramp = drv.ramp_periods * drv.period
     ramp0 = 0.0 if t_ramp > 0 else 1.0
     z_start = drv.amplitude * ramp0 * math.cos(drv.phase)

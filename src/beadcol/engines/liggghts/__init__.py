@@ -243,15 +243,13 @@ class LiggghtsEngine(ExternalCode):
         return cls.scheme if scene.drive.kind == "wall" else LammpsEngine.scheme
 
     @classmethod
-    def lacks(cls, scene: Scene) -> str:
-        """Why the deck cannot express the scene: its law or a ramped drive ('' if it can)."""
+    def check(cls, scene: Scene) -> None:
+        """Refuse a ramped drive and a law LIGGGHTS does not express."""
         if scene.drive.ramp_periods > 0:
-            return "the LIGGGHTS deck does not ramp the drive: set drive.ramp_periods = 0"
-        try:
-            law_values(scene.column, scene.drive.kind)
-        except ValueError as err:
-            return str(err)
-        return ""
+            raise ValueError(
+                "the LIGGGHTS deck does not ramp the drive: set drive.ramp_periods = 0"
+            )
+        law_values(scene.column, scene.drive.kind)
 
     @classmethod
     def info(cls) -> list[str]:

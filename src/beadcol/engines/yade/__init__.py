@@ -70,13 +70,9 @@ class YadeEngine(ExternalCode):
         return _probe()
 
     @classmethod
-    def lacks(cls, scene: Scene) -> str:
-        """Why Yade cannot express the scene's law ('' when it can)."""
-        try:
-            yade_coefficients(scene.column, scene.drive.kind)
-        except ValueError as err:
-            return str(err)
-        return ""
+    def check(cls, scene: Scene) -> None:
+        """Refuse a law Yade does not express (``script.yade_coefficients``)."""
+        yade_coefficients(scene.column, scene.drive.kind)
 
     @classmethod
     def info(cls) -> list[str]:
