@@ -182,9 +182,9 @@ def vector_census(dispatcher) -> dict[str, int]:
 def compile_sweeps() -> None:
     """Compile the sweep and health kernels on their own (advance compiles them into itself)."""
     u, v, xi = np.zeros(11), np.zeros(11), np.full(10, 1e-6)
-    root, floor = np.sqrt(xi), np.full(10, -math.inf)
-    kernels.sweep_elastic(u, v, xi, root, floor, 1.0, 1.0, 1e-3, 5e-4, 0.0)
-    kernels.sweep_damped(u, v, xi, root, floor, 1.0, 1.0, 0.1, 0.1, 1e-3, 5e-4, 0.0, 0.0)
+    rest = kernels.rest_table(xi, 1.0, 1.0, 0.1, 0.1, "hertz", 0.5, False)
+    kernels.sweep_elastic(u, v, rest, 1.0, 1.0, 1e-3, 5e-4, 0.0, kernels.NEAR_FREE)
+    kernels.sweep_damped(u, v, rest, 1.0, 1.0, 0.1, 0.1, 1e-3, 5e-4, 0.0, 0.0, kernels.NEAR_FREE)
     kernels.health(u, v, xi, 0.0, 1.0, 1.0)
 
 

@@ -346,6 +346,7 @@ def test_force_increment_equals_the_contact_law(xi_rest):
 
     k = 7.3e6
     rest = k * xi_rest**1.5
+    half_inv = 0.5 / math.sqrt(xi_rest) if xi_rest > 0 else 0.0
     for change in (
         -2 * xi_rest - 1e-6,
         -xi_rest,
@@ -354,8 +355,56 @@ def test_force_increment_equals_the_contact_law(xi_rest):
         1e-12,
         0.5 * xi_rest,
         2e-3,
+        100 * xi_rest,
     ):
         xi = xi_rest + change
         law = viscoelastic_force(xi, 0.0, k, 0.0, -math.inf)
-        total = rest + elastic_increment(xi, change, xi_rest, math.sqrt(xi_rest), k)
+        total = rest + elastic_increment(xi, change, xi_rest, math.sqrt(xi_rest), half_inv, k)
         assert total == pytest.approx(law, rel=1e-12, abs=1e-15 * (rest + abs(law)))
+
+
+def test_near_rest_series_is_exact_to_round_off():
+    """Near rest (|dxi / xi_rest| <= NEAR) the series force and the closed form both equal
+    the exact value (decimal, 40 digits) to a few units of the last place, for every damping
+    exponent, on both sides of rest and at the edge of the series' range."""
+    from decimal import Decimal, getcontext
+
+    getcontext().prec = 40
+    xi_rest, k, d, dv = 3e-3, 7.3e6, 2.1e3, -0.37
+    root = math.sqrt(xi_rest)
+    for damping, q in ((kernels.SQRT, 0.5), (kernels.QUARTER, 0.25), (kernels.DASHPOT, 0.0)):
+        for e in (-kernels.NEAR, -3e-7, -1e-15, 1e-15, 2e-5, 0.5 * kernels.NEAR, kernels.NEAR):
+            dxi = e * xi_rest
+            near = kernels._near(dxi / xi_rest, dxi, k * root, d * xi_rest**q, -math.inf, dv,
+                                 damping, kernels.NEAR_FREE)  # fmt: skip
+            closed = kernels._contact(xi_rest + dxi, dxi, xi_rest, root, 0.5 / root, -math.inf,
+                                      k, d, dv, kernels.HERTZ, damping)  # fmt: skip
+            x, x0 = Decimal(xi_rest) + Decimal(dxi), Decimal(xi_rest)
+            factor = x ** Decimal(q) if q else Decimal(1)
+            exact = Decimal(k) * (x * x.sqrt() - x0 * x0.sqrt()) + Decimal(d * dv) * factor
+            scale = k * root * abs(dxi) + d * abs(dv) * xi_rest**q  # the terms' sizes
+            assert abs(near - float(exact)) <= 4e-16 * scale, (damping, e)
+            assert abs(closed - float(exact)) <= 4e-16 * scale, (damping, e)
+
+
+def test_sweeps_leave_the_series_far_from_rest():
+    """The series is taken only while every contact is near rest: the paper's column at
+    A0 = 0.1 mm stays near rest at every step, a glass column whose top contact opens does
+    not, and a column without gravity (no load) never is."""
+    from beadcol import shipped
+    from beadcol.scene import load_scene
+
+    for name, far in (("paper", 0), ("glass", None)):
+        sc = load_scene(shipped.locate("scene", name)[0])
+        dt = time_step(sc.column, sc.drive, Run())[0]
+        state = ColumnState(sc.column, sc.drive, dt)
+        counts = []
+        for _ in range(50):
+            state.advance(200)
+            counts.append(kernels.far_contacts(state.u, state.rest))
+        if far == 0:
+            assert max(counts) == 0
+        else:
+            assert max(counts) > 0
+    rest = kernels.rest_table(np.zeros(3), 1.0, 1.0, 0.0, 0.0, "hertz", None, False)
+    assert kernels.far_contacts(np.zeros(4), rest) == 2  # contacts 1, 2 without load: far

@@ -34,6 +34,20 @@ EXACT, SECANT, EULER, AHEAD = 0, 1, 2, 3
 HERTZ, HOOKE = 0, 1
 UNDAMPED, SQRT, QUARTER, DASHPOT = 0, 1, 2, 3
 DAMPING_CODES = {None: UNDAMPED, 0.5: SQRT, 0.25: QUARTER, 0.0: DASHPOT}
+# Rows of the per-contact rest table (``rest_table``): the rest overlap xi_rest (m), its
+# square root, the least force increment (minus the rest force when clipped, else -inf;
+# m/s^2), 1 / xi_rest, 1 / (2 sqrt(xi_rest)), per mass k sqrt(xi_rest) and d xi_rest^q, and
+# NEAR xi_rest, the largest overlap change (m) of a contact near rest (-1: never, without load);
+# the inverses are 0 without load.
+XI, ROOT, FLOOR, INV, HALF_INV, KROOT, DDAMP, LIMIT = range(8)
+# A Hertz contact is near rest while |xi / xi_rest - 1| <= NEAR: there the sweeps take
+# sqrt(1 + e) from its Taylor series, (sqrt(1 + e) - 1) / e = sum_n C(1/2, n + 1) e^n, whose
+# twelve terms (exact binary fractions) leave a remainder below 2^-60 at |e| = 1/16.
+NEAR = 1.0 / 1024.0
+# How a sweep computes the forces: the closed form, or (every contact near rest) the series,
+# with the floor of a clipped law or without.
+CLOSED, NEAR_CLIPPED, NEAR_FREE = 0, 1, 2
+SERIES = (1 / 2, -1 / 8, 1 / 16, -5 / 128, 7 / 256)  # fmt: skip
 
 
 def law_code(elastic: str, damping_exponent: float | None) -> int:
@@ -54,23 +68,35 @@ def viscoelastic_force(xi, xidot, k, d, floor):
 
 
 @njit(**NJIT)
-def elastic_increment(xi, dxi, xi_rest, root_rest, k):
+def elastic_increment(xi, dxi, xi_rest, root_rest, half_inv_root, k):
     """K (xi^1.5 - xi_rest^1.5) per mass (m/s^2): the Hertz force minus its rest value.
 
-    Computed from the overlap change dxi = xi - xi_rest as
-    dxi (xi + sqrt(xi xi_rest) + xi_rest) / (sqrt(xi) + sqrt(xi_rest)), so a change many
-    orders below the rest overlap keeps its digits; -k xi_rest^1.5 when the contact is open.
+    Computed from the overlap change dxi = xi - xi_rest as dxi sqrt(xi) + xi_rest dr, with
+    dr = sqrt(xi) - sqrt(xi_rest) from (sqrt(xi_rest) + dr)^2 = xi: dr = (dxi - dr^2) /
+    (2 sqrt(xi_rest)) evaluated at the rounded difference of the roots. A change many orders
+    below the rest overlap keeps its digits, without a division (half_inv_root is
+    1 / (2 sqrt(xi_rest)), 0 for a contact without load); -k xi_rest^1.5 when it is open.
     """
     xp = xi if xi > 0.0 else 0.0
     change = dxi if xi > 0.0 else -xi_rest
     root = math.sqrt(xp)
-    den = root + root_rest  # 0 only for a contact without load that is open: then change = 0
-    return k * change * (xp + root * root_rest + xi_rest) / (den if den > 0.0 else 1.0)
+    dr = root - root_rest
+    dr = (change - dr * dr) * half_inv_root
+    return k * (change * root + xi_rest * dr)
+
+
+@njit(**NJIT, inline="always")
+def _root_series(e):
+    """(sqrt(1 + e) - 1) / e for |e| <= NEAR to the last bit: its Taylor series, Horner."""
+    p = SERIES[-1]
+    for i in range(len(SERIES) - 2, -1, -1):
+        p = p * e + SERIES[i]
+    return p
 
 
 @njit(**NJIT)
 def _kick_drift(u, v, j, a, kick, h):
-    """Advance bead j at acceleration a: two half kicks and the drift.
+    """Advance bead j at acceleration a: two half kicks and the drift; returns u_j^{n+1}.
 
     The previous step's second half kick, this step's first half kick (two additions, as
     LAMMPS does) and the drift.
@@ -78,7 +104,9 @@ def _kick_drift(u, v, j, a, kick, h):
     w = v[j] + kick * a
     w = w + 0.5 * h * a
     v[j] = w
-    u[j] = u[j] + h * w
+    moved = u[j] + h * w
+    u[j] = moved
+    return moved
 
 
 @njit(**NJIT, inline="always")
@@ -91,15 +119,16 @@ def _hooke_increment(xi, dxi, xi_rest, k):
 
 
 @njit(**NJIT, inline="always")
-def _contact(xi, dxi, xi_rest, root_rest, floor, k, d, dv, elastic, damping):
+def _contact(xi, dxi, xi_rest, root_rest, half_inv_root, floor, k, d, dv, elastic, damping):
     """Return the force increment of one contact (m/s^2) under the law (elastic, damping).
 
-    dv is the approach speed dxi/dt (m/s). Literal law codes at the call sites let the
-    compiler keep only the arithmetic of that law: no square root in a Hooke law without
-    one, no damping arithmetic without damping, no fourth root but where q = 1/4.
+    The closed form, for any overlap; dv is the approach speed dxi/dt (m/s). Literal law codes
+    at the call sites let the compiler keep only the arithmetic of that law: no square root in
+    a Hooke law without one, no damping arithmetic without damping, no fourth root but where
+    q = 1/4.
     """
     if elastic == HERTZ:
-        f = elastic_increment(xi, dxi, xi_rest, root_rest, k)
+        f = elastic_increment(xi, dxi, xi_rest, root_rest, half_inv_root, k)
     else:
         f = _hooke_increment(xi, dxi, xi_rest, k)
     if damping == UNDAMPED:
@@ -115,83 +144,163 @@ def _contact(xi, dxi, xi_rest, root_rest, floor, k, d, dv, elastic, damping):
 
 
 @njit(**NJIT, inline="always")
-def _sweep(u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping):
-    """Advance every bead one step under the law (elastic, damping); see ``sweep_damped``."""
-    n = u.size - 1
-    dxi = u0 - u[1]
-    xi = xi_rest[0] + dxi
-    f_below = _contact(xi, dxi, xi_rest[0], root_rest[0], floor_rest[0], k0, d0, v0 - v[1],
-                       elastic, damping)  # fmt: skip
-    for j in range(1, n):
-        dxi = u[j] - u[j + 1]
-        xi = xi_rest[j] + dxi
-        f = _contact(xi, dxi, xi_rest[j], root_rest[j], floor_rest[j], k, d, v[j] - v[j + 1],
-                     elastic, damping)  # fmt: skip
-        _kick_drift(u, v, j, f_below - f, kick, h)
-        f_below = f
-    _kick_drift(u, v, n, f_below, kick, h)
-    return xi
+def _near(e, dxi, kroot, ddamp, floor, dv, damping, series):
+    """Return the Hertz force increment of a contact near rest (m/s^2), |e| <= NEAR.
 
-
-@njit(**NJIT)
-def sweep_elastic(u, v, xi_rest, root_rest, floor_rest, k0, k, h, kick, u0):
-    """Advance every bead one step under the undamped Hertz law.
-
-    k0, k: Hertz prefactors per mass (m^-0.5 s^-2) of contact 0 and of the others.
-    Forces are increments over the rest state, whose contact forces balance gravity exactly,
-    so neither the rest forces nor gravity appear. kick is the second half kick of the
-    previous step (0 at the very first step). Returns the top contact's overlap at t_n (m).
+    e = dxi / xi_rest. With p = (sqrt(1 + e) - 1) / e from its series and s = 1 + e p =
+    sqrt(1 + e): k (xi^1.5 - xi_rest^1.5) = k sqrt(xi_rest) dxi (p + s), and the damping
+    factor xi^q = xi_rest^q s (q = 1/2), xi_rest^q sqrt(s) (q = 1/4, the series again): no
+    square root, no division. series: NEAR_CLIPPED or NEAR_FREE (no floor: not clipped).
     """
-    return _sweep(u, v, xi_rest, root_rest, floor_rest, k0, k, 0.0, 0.0, h, kick, u0, 0.0,
-                  HERTZ, UNDAMPED)  # fmt: skip
-
-
-@njit(**NJIT)
-def sweep_damped(u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0):
-    """Advance every bead one step under the viscoelastic Hertz law.
-
-    d0, d: damping prefactors per mass (m^-0.5 s^-1).
-    floor_rest[k] is the least force increment of contact k: minus its rest force when
-    attractive forces are clipped (total force >= 0), -inf for the unclipped law.
-    """
-    return _sweep(u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0,
-                  HERTZ, SQRT)  # fmt: skip
+    p = _root_series(e)
+    s = 1.0 + e * p
+    elastic = kroot * dxi
+    if damping == UNDAMPED:
+        return elastic * (p + s)
+    if damping == SQRT:
+        f = s * (elastic + ddamp * dv) + elastic * p
+    elif damping == QUARTER:
+        w = s - 1.0
+        f = elastic * (p + s) + ddamp * (1.0 + w * _root_series(w)) * dv
+    else:
+        f = elastic * (p + s) + ddamp * dv
+    if series == NEAR_FREE:
+        return f
+    return f if f > floor else floor
 
 
 @njit(**NJIT, inline="always")
-def _sweep_law(law, u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0):
-    """Dispatch to the sweep of the law code (ELASTIC * 4 + DAMPING), each specialised."""
+def _far(below, above, limit):
+    """Whether a contact is far from rest at u below, above: |dxi| > limit = NEAR xi_rest."""
+    return abs(below - above) > limit
+
+
+@njit(**NJIT, inline="always")
+def _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping, series):
+    """Advance every bead one step under the law (elastic, damping); see ``sweep_damped``.
+
+    series (a literal at the call sites): CLOSED, every contact takes the closed form; else
+    every contact 1..N-1 is near rest at t_n and takes ``_near``. Returns the top contact's
+    overlap at t_n (m) and whether any of contacts 1..N-1 is far from rest at t_{n+1}: the
+    next sweep takes the series when none is.
+    """
+    n = u.size - 1
+    xi_top = rest[XI, n - 1] + ((u[n - 1] if n > 1 else u0) - u[n])
+    dxi = u0 - u[1]
+    f_below = _contact(rest[XI, 0] + dxi, dxi, rest[XI, 0], rest[ROOT, 0], rest[HALF_INV, 0],
+                       rest[FLOOR, 0], k0, d0, v0 - v[1], elastic, damping)  # fmt: skip
+    far = False
+    moved = math.nan  # u^{n+1} of the bead below: none below bead 1 (NaN counts as near)
+    for j in range(1, n):
+        dxi = u[j] - u[j + 1]
+        dv = v[j] - v[j + 1]
+        if series != CLOSED:
+            f = _near(dxi * rest[INV, j], dxi, rest[KROOT, j], rest[DDAMP, j], rest[FLOOR, j],
+                      dv, damping, series)  # fmt: skip
+        else:
+            f = _contact(rest[XI, j] + dxi, dxi, rest[XI, j], rest[ROOT, j], rest[HALF_INV, j],
+                         rest[FLOOR, j], k, d, dv, elastic, damping)  # fmt: skip
+        now = _kick_drift(u, v, j, f_below - f, kick, h)
+        far |= _far(moved, now, rest[LIMIT, j - 1])  # contact j-1 at t_{n+1}
+        f_below, moved = f, now
+    now = _kick_drift(u, v, n, f_below, kick, h)
+    far |= _far(moved, now, rest[LIMIT, n - 1])
+    return xi_top, far
+
+
+@njit(**NJIT)
+def far_contacts(u, rest):
+    """Return how many of contacts 1..N-1 are far from rest (|dxi / xi_rest| > NEAR)."""
+    far = 0
+    for j in range(1, u.size - 1):
+        far += _far(u[j], u[j + 1], rest[LIMIT, j])
+    return far
+
+
+@njit(**NJIT)
+def sweep_elastic(u, v, rest, k0, k, h, kick, u0, series):
+    """Advance every bead one step under the undamped Hertz law.
+
+    rest: the per-contact rest table (``rest_table``); series: CLOSED, NEAR_CLIPPED or NEAR_FREE.
+    k0, k: Hertz prefactors per mass (m^-0.5 s^-2) of contact 0 and of the others.
+    Forces are increments over the rest state, whose contact forces balance gravity exactly,
+    so neither the rest forces nor gravity appear. kick is the second half kick of the
+    previous step (0 at the very first step). Returns the top contact's overlap at t_n (m)
+    and how many of contacts 1..N-1 are far from rest at t_{n+1}.
+    """
+    return _sweep(u, v, rest, k0, k, 0.0, 0.0, h, kick, u0, 0.0, HERTZ, UNDAMPED, series)
+
+
+@njit(**NJIT)
+def sweep_damped(u, v, rest, k0, k, d0, d, h, kick, u0, v0, series):
+    """Advance every bead one step under the viscoelastic Hertz law.
+
+    d0, d: damping prefactors per mass (m^-0.5 s^-1).
+    rest[FLOOR, k] is the least force increment of contact k: minus its rest force when
+    attractive forces are clipped (total force >= 0), -inf for the unclipped law.
+    """
+    return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, series)
+
+
+@njit(**NJIT, inline="always")
+def _sweep_law(law, u, v, rest, k0, k, d0, d, h, kick, u0, v0, series):
+    """Dispatch to the sweep of the law code (ELASTIC * 4 + DAMPING) and series, specialised.
+
+    Hooke sweeps take the closed form (it has no square root).
+    """
     if law == HERTZ * 4 + SQRT:
-        return _sweep(
-            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT
-        )
+        if series == NEAR_CLIPPED:
+            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_CLIPPED)
+        if series == NEAR_FREE:
+            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_FREE)
+        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, CLOSED)
     if law == HERTZ * 4 + UNDAMPED:
-        return _sweep(
-            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED
-        )
+        if series != CLOSED:  # no damping, no floor
+            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED, NEAR_FREE)
+        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED, CLOSED)
     if law == HERTZ * 4 + QUARTER:
-        return _sweep(
-            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER
-        )
+        if series == NEAR_CLIPPED:
+            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, NEAR_CLIPPED)
+        if series == NEAR_FREE:
+            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, NEAR_FREE)
+        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, CLOSED)
     if law == HERTZ * 4 + DASHPOT:
-        return _sweep(
-            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT
-        )
-    if law == HOOKE * 4 + UNDAMPED:
-        return _sweep(
-            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, UNDAMPED
-        )
+        if series == NEAR_CLIPPED:
+            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, NEAR_CLIPPED)
+        if series == NEAR_FREE:
+            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, NEAR_FREE)
+        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, CLOSED)
     if law == HOOKE * 4 + SQRT:
-        return _sweep(
-            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, SQRT
-        )
+        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, SQRT, CLOSED)
+    if law == HOOKE * 4 + UNDAMPED:
+        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, UNDAMPED, CLOSED)
     if law == HOOKE * 4 + QUARTER:
-        return _sweep(
-            u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, QUARTER
-        )
-    return _sweep(
-        u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, DASHPOT
-    )
+        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, QUARTER, CLOSED)
+    return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, DASHPOT, CLOSED)
+
+
+def rest_table(xi_rest, k0, k, d0, d, elastic, damping_exponent, clip):
+    """Return the rest table (rows XI .. DDAMP, one column per contact) of a column.
+
+    xi_rest: rest overlaps (m); k0, k, d0, d: stiffness and damping prefactors per mass of
+    contact 0 and of the others; clip: attractive forces clipped.
+    """
+    n = xi_rest.size
+    rest = np.zeros((8, n))
+    rest[XI] = xi_rest
+    rest[ROOT] = np.sqrt(xi_rest)
+    loaded = xi_rest > 0.0
+    rest[INV] = np.divide(1.0, xi_rest, out=np.zeros(n), where=loaded)
+    rest[HALF_INV] = np.divide(0.5, rest[ROOT], out=np.zeros(n), where=loaded)
+    stiffness = np.r_[k0, np.full(n - 1, k)]
+    rest[KROOT] = stiffness * rest[ROOT]
+    rest[LIMIT] = np.where(loaded, NEAR * xi_rest, -1.0)  # without load: never near
+    rest[DDAMP] = np.r_[d0, np.full(n - 1, d)] * xi_rest ** (damping_exponent or 0.0)
+    force = stiffness * xi_rest
+    if elastic == "hertz":
+        force = force * rest[ROOT]
+    rest[FLOOR] = -force if clip else -math.inf
+    return rest
 
 
 @njit(**NJIT)
@@ -261,7 +370,7 @@ def driver_state(motion, n, h, amplitude, omega, phase, t_ramp, driver):
 
 @njit(**NJIT)
 def advance(
-    u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, law, h,
+    u, v, rest, k0, k, d0, d, law, h,
     n_begin, n_end, first, motion, driver,
     amplitude, omega, phase, t_ramp,
     measure_response, n_win0, n_win1, hann, acc, win,
@@ -273,10 +382,13 @@ def advance(
     Samples the top bead at t_n before the sweep moves it: the response over steps
     n_win0..n_win1, the first time the top contact is open at or after step n_sep0
     (``separation[0]``, left as is when already set), and z(t_n) into trajectory[n] when
-    trajectory is not empty. acc and win carry the response over calls.
+    trajectory is not empty. acc and win carry the response over calls. rest: the rest table
+    (``rest_table``). A sweep takes the near-rest series when no contact is far at t_n.
     """
     top = u.size - 1
     n_win = n_win1 - n_win0
+    far = far_contacts(u, rest)
+    near = NEAR_CLIPPED if rest[FLOOR, 0] > -math.inf else NEAR_FREE
     for n in range(n_begin, n_end):
         t = n * h
         if motion == EXACT:
@@ -291,12 +403,12 @@ def advance(
                 window_start(win, 0, n_win)
             accumulate(acc, win, n - n_win0, n_win, hann, z, c, s)
         kick = 0.0 if (first and n == n_begin) else 0.5 * h
-        xi_top = _sweep_law(law, u, v, xi_rest, root_rest, floor_rest, k0, k, d0, d, h, kick,
-                            u0, v0)  # fmt: skip
+        xi_top, far = _sweep_law(law, u, v, rest, k0, k, d0, d, h, kick, u0, v0,
+                                 CLOSED if far else near)  # fmt: skip
         if measure_separation and n >= n_sep0 and xi_top <= 0.0 and separation[0] < 0.0:
             separation[0] = t
         if (n + 1) % check_every == 0:
-            status = health(u, v, xi_rest, u0, xi_limit, v_limit)
+            status = health(u, v, rest[XI], u0, xi_limit, v_limit)
             if status != OK:
                 return status, n
-    return health(u, v, xi_rest, u0, xi_limit, v_limit), n_end
+    return health(u, v, rest[XI], u0, xi_limit, v_limit), n_end

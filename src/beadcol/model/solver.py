@@ -180,11 +180,9 @@ class ColumnState:
         self.k0, self.k = k[0] / m, k[-1] / m
         self.d0, self.d = c[0] / m, c[-1] / m
         self.law = kernels.law_code(law.elastic, law.damping_exponent)
-        self.root_rest = np.sqrt(self.xi_rest)
-        rest_force = np.r_[self.k0, np.full(n - 1, self.k)] * self.xi_rest
-        if law.elastic == "hertz":
-            rest_force = rest_force * self.root_rest
-        self.floor_rest = -rest_force if column.clip_attractive else np.full(n, -math.inf)
+        self.rest = kernels.rest_table(self.xi_rest, self.k0, self.k, self.d0, self.d,
+                                       law.elastic, law.damping_exponent,
+                                       column.clip_attractive)  # fmt: skip
         self.t_ramp = drive.ramp_periods * drive.period
         u0, _, _, _ = kernels.drive_at(0.0, drive.amplitude, drive.omega, drive.phase, self.t_ramp)
         self.u = np.full(n + 1, u0)
@@ -203,7 +201,7 @@ class ColumnState:
         sep = np.array([-1.0]) if separation is None else separation
         traj = np.empty(0) if trajectory is None else trajectory
         status, n = kernels.advance(
-            self.u, self.v, self.xi_rest, self.root_rest, self.floor_rest, self.k0, self.k,
+            self.u, self.v, self.rest, self.k0, self.k,
             self.d0, self.d, self.law, self.dt,
             self.step, self.step + n_steps, self.step == 0 and not self.full_first_kick,
             self.motion, self.driver,
