@@ -183,8 +183,9 @@ def compile_sweeps() -> None:
     """Compile the sweep and health kernels on their own (advance compiles them into itself)."""
     u, v, xi = np.zeros(11), np.zeros(11), np.full(10, 1e-6)
     rest = kernels.rest_table(xi, 1.0, 1.0, 0.1, 0.1, "hertz", 0.5, False)
-    kernels.sweep_elastic(u, v, rest, 1.0, 1.0, 1e-3, 5e-4, 0.0, kernels.NEAR_FREE)
-    kernels.sweep_damped(u, v, rest, 1.0, 1.0, 0.1, 0.1, 1e-3, 5e-4, 0.0, 0.0, kernels.NEAR_FREE)
+    a, near = np.zeros(11), kernels.NEAR_FREE
+    kernels.sweep_elastic(u, v, a, rest, 1.0, 1.0, 1e-3, 5e-4, 0.0, near)
+    kernels.sweep_damped(u, v, a, rest, 1.0, 1.0, 0.1, 0.1, 1e-3, 5e-4, 0.0, 0.0, near)
     kernels.health(u, v, xi, 0.0, 1.0, 1.0)
 
 

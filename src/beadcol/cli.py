@@ -226,11 +226,11 @@ def cmd_report(args) -> int:
     return EXIT_OK
 
 
-STUDIES = ("precision", "stability", "speed", "collisions", "laws", "workprecision")
+STUDIES = ("precision", "stability", "speed", "collisions", "laws", "workprecision", "estimates")
 
 
 def cmd_bench(args) -> int:
-    """Run the studies (precision, stability, speed, collisions, laws, workprecision) into --out."""
+    """Run the studies (precision ... workprecision, estimates) into --out."""
     out = Path(args.out)
     probe_folder(out, "--out")
     for study in args.only or STUDIES:
@@ -255,6 +255,10 @@ def cmd_bench(args) -> int:
             from beadcol.studies.workprecision import run_workprecision
 
             run_workprecision(out, quick=args.quick)
+        elif study == "estimates":
+            from beadcol.studies.estimates import run_estimates
+
+            run_estimates(out, quick=args.quick)
         else:
             from beadcol.studies.laws import run_laws
 

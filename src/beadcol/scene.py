@@ -31,7 +31,7 @@ KEYS = {
         "gravity", "clip_attractive", "length_convention",
     },
     "drive": {"kind", "amplitude", "Gamma", "omega", "Omega", "frequency", "phase", "ramp_periods"},
-    "run": {"transient_periods", "periods", "dt"},
+    "run": {"transient_periods", "periods", "dt", "tolerance"},
     "measure": {"response", "separation", "trajectory", "window"},
     "contact": {
         "law", "damping", "young", "poisson", "wall_young", "wall_poisson", "k_n", "wall_k_n",
@@ -327,10 +327,18 @@ def scene_from_dict(data: dict, source: str = "<scene>",
         run.fail("dt", f'must be "auto" or a number of seconds, got {dt!r}')
     else:
         dt = run.number("dt", positive=True)
+    tolerance = None
+    if "tolerance" in run.table:
+        tolerance = run.number("tolerance", positive=True)
+        if not tolerance < 1:
+            run.fail("tolerance", f"must be a relative error below 1, got {tolerance!r}")
+        if dt is not None:
+            run.fail("tolerance", 'chooses the step: give dt = "auto" with it')
     measure = Run(
         transient_periods=transient,
         periods=periods,
         dt=dt,
+        tolerance=tolerance,
         window=mea.choice("window", WINDOWS, "hann"),
         response=mea.boolean("response", True),
         separation=mea.boolean("separation", True),

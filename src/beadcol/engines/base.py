@@ -26,7 +26,8 @@ COLUMNS = [
     "Omega", "b", "Gamma", "dt", "steps", "reciprocal_response", "response_phase",
     "response_spread", "separated", "wall_time_s", "engine_version", "separation_time",
     "dt_bound", "clip_attractive", "length_convention", "model", "scheme", "window", "source",
-    "versions", "contact_law",
+    "versions", "contact_law", "tolerance", "error_estimate", "error_step", "error_window",
+    "error_method",
 ]  # fmt: skip
 # The type of each column in a stored row (floats may be NaN; JSON gives ints for whole floats).
 COLUMN_TYPES: dict[str, type | tuple[type, ...]] = {
@@ -164,6 +165,8 @@ def base_row(scene: Scene, engine: str, model: str = "", scheme: str = "") -> Ro
         "length_convention": col.length_convention, "model": model, "scheme": scheme,
         "window": scene.run.window, "source": scene.source, "versions": package_versions(),
         "contact_law": col.contact_law.name,
+        "tolerance": scene.run.tolerance or math.nan, "error_estimate": math.nan,
+        "error_step": math.nan, "error_window": math.nan, "error_method": "",
     }  # fmt: skip
 
 

@@ -20,6 +20,7 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
+from beadcol.engines import accuracy
 from beadcol.engines.base import Engine, Outcome, Row
 from beadcol.model.response import response_from_samples
 from beadcol.scene import Scene
@@ -202,6 +203,11 @@ class ExternalCode(Engine):
         why = self.lacks(scene)
         if why:
             return failed(why)
+        plan = None
+        twin = accuracy.TWINS.get(row["scheme"])
+        if scene.run.response and twin is not None:  # the step and its error, by the twin
+            plan = accuracy.plan(scene, twin)
+            scene = plan.scene
         try:
             inputs = self.write(scene, folder)
         except ValueError as err:
@@ -220,7 +226,10 @@ class ExternalCode(Engine):
         why = trouble(z, below, scene, inputs.dt)
         if why:
             return self.failed(row, f"{self.label}: {why} {where}")
-        return measure_heights(row, scene, inputs.dt, inputs.first_measured, z, below)
+        outcome = measure_heights(row, scene, inputs.dt, inputs.first_measured, z, below)
+        if plan is not None and outcome.row["status"] == "ok":
+            accuracy.error_columns(outcome.row, plan)
+        return outcome
 
 
 def time_loop(engine: type[ExternalCode], scene: Scene, workdir: Path) -> dict:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from beadcol.engines import accuracy
 from beadcol.engines.base import Engine, Outcome
 from beadcol.model import kernels
 from beadcol.model.response import new_accumulator
@@ -36,11 +37,22 @@ class NativeEngine(Engine):
         return __version__
 
     def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
-        """Integrate the column from rest; numerical trouble is a failed row."""
+        """Integrate the column from rest; numerical trouble is a failed row.
+
+        A measured response carries its error estimate (``accuracy``): the run at 2 dt too,
+        and under ``run.tolerance`` the runs that choose dt.
+        """
         row = self.row(scene)
-        res = simulate(scene.column, scene.drive, scene.run, progress, self.motion)
+        plan = None
+        if scene.run.response:
+            plan = accuracy.plan(scene, self.motion, progress)
+            res = plan.twin
+        else:
+            res = simulate(scene.column, scene.drive, scene.run, progress, self.motion)
         row.update({key: getattr(res, key) for key in MEASURED})
         row["engine_version"] = self.version()
+        if plan is not None and res.status == "ok":
+            accuracy.error_columns(row, plan)
         return Outcome(row, res.trajectory)
 
 
@@ -81,6 +93,19 @@ class NativeAhead(NativeEngine):
     description = "native, symplectic Euler with the driver at t + dt (KRATOS' rigid face)"
     scheme = "symplectic-euler+wall-ahead"
     motion = "ahead"
+
+
+class NativePredictor(NativeEngine):
+    """Velocity Verlet with the velocities in the damping predicted to the force's time.
+
+    The damping force at t_n takes v^{n-1/2} + dt/2 a^{n-1} instead of LAMMPS' half-step
+    v^{n-1/2}: second order for damped scenes (LAMMPS' order is first), at one more array.
+    """
+
+    name = "native-predictor"
+    description = "native, second order with damping: damping velocities predicted to t_n"
+    scheme = "velocity-verlet+predictor"
+    motion = "predictor"
 
 
 # the schedule of a scene, computed once: short runs are repeated many times

@@ -17,6 +17,7 @@ BUILTIN = {
     "native-secant": "beadcol.engines.native:NativeSecant",
     "native-euler": "beadcol.engines.native:NativeEuler",
     "native-ahead": "beadcol.engines.native:NativeAhead",
+    "native-predictor": "beadcol.engines.native:NativePredictor",
     "lammps": "beadcol.engines.lammps:LammpsEngine",
     "kratos": "beadcol.engines.kratos:KratosEngine",
     "liggghts": "beadcol.engines.liggghts:LiggghtsEngine",

@@ -42,11 +42,11 @@ DAMPING_CODES = {None: UNDAMPED, 0.5: SQRT, 0.25: QUARTER, 0.0: DASHPOT}
 XI, ROOT, FLOOR, INV, HALF_INV, KROOT, DDAMP, LIMIT = range(8)
 # A Hertz contact is near rest while |xi / xi_rest - 1| <= NEAR: there the sweeps take
 # sqrt(1 + e) from its Taylor series, (sqrt(1 + e) - 1) / e = sum_n C(1/2, n + 1) e^n, whose
-# twelve terms (exact binary fractions) leave a remainder below 2^-60 at |e| = 1/16.
+# five terms (exact binary fractions) leave a remainder below 2^-54 of it at |e| = 2^-10.
 NEAR = 1.0 / 1024.0
 # How a sweep computes the forces: the closed form, or (every contact near rest) the series,
-# with the floor of a clipped law or without.
-CLOSED, NEAR_CLIPPED, NEAR_FREE = 0, 1, 2
+# with the floor of a clipped law or without, or the closed form with predicted velocities.
+CLOSED, NEAR_CLIPPED, NEAR_FREE, PREDICTED = 0, 1, 2, 3
 SERIES = (1 / 2, -1 / 8, 1 / 16, -5 / 128, 7 / 256)  # fmt: skip
 
 
@@ -176,33 +176,47 @@ def _far(below, above, limit):
 
 
 @njit(**NJIT, inline="always")
-def _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping, series):
+def _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping, series):
     """Advance every bead one step under the law (elastic, damping); see ``sweep_damped``.
 
-    series (a literal at the call sites): CLOSED, every contact takes the closed form; else
-    every contact 1..N-1 is near rest at t_n and takes ``_near``. Returns the top contact's
+    series (a literal at the call sites): CLOSED, every contact takes the closed form;
+    PREDICTED, the closed form with the velocities in the damping predicted to t_n,
+    v^{n-1/2} + dt/2 a^{n-1} (a_prev: the accelerations of the last sweep, m/s^2), which makes
+    the damped scheme second order; else every contact 1..N-1 is near rest at t_n and takes
+    ``_near``. Returns the top contact's
     overlap at t_n (m) and whether any of contacts 1..N-1 is far from rest at t_{n+1}: the
     next sweep takes the series when none is.
     """
     n = u.size - 1
     xi_top = rest[XI, n - 1] + ((u[n - 1] if n > 1 else u0) - u[n])
     dxi = u0 - u[1]
+    hh = 0.5 * h
+    dv = v0 - v[1]
+    if series == PREDICTED:
+        dv = dv - hh * a_prev[1]
     f_below = _contact(rest[XI, 0] + dxi, dxi, rest[XI, 0], rest[ROOT, 0], rest[HALF_INV, 0],
-                       rest[FLOOR, 0], k0, d0, v0 - v[1], elastic, damping)  # fmt: skip
+                       rest[FLOOR, 0], k0, d0, dv, elastic, damping)  # fmt: skip
     far = False
     moved = math.nan  # u^{n+1} of the bead below: none below bead 1 (NaN counts as near)
     for j in range(1, n):
         dxi = u[j] - u[j + 1]
         dv = v[j] - v[j + 1]
-        if series != CLOSED:
+        if series == PREDICTED:
+            dv = dv + hh * (a_prev[j] - a_prev[j + 1])
+        if series == NEAR_CLIPPED or series == NEAR_FREE:
             f = _near(dxi * rest[INV, j], dxi, rest[KROOT, j], rest[DDAMP, j], rest[FLOOR, j],
                       dv, damping, series)  # fmt: skip
         else:
             f = _contact(rest[XI, j] + dxi, dxi, rest[XI, j], rest[ROOT, j], rest[HALF_INV, j],
                          rest[FLOOR, j], k, d, dv, elastic, damping)  # fmt: skip
-        now = _kick_drift(u, v, j, f_below - f, kick, h)
+        a = f_below - f
+        if series == PREDICTED:
+            a_prev[j] = a
+        now = _kick_drift(u, v, j, a, kick, h)
         far |= _far(moved, now, rest[LIMIT, j - 1])  # contact j-1 at t_{n+1}
         f_below, moved = f, now
+    if series == PREDICTED:
+        a_prev[n] = f_below
     now = _kick_drift(u, v, n, f_below, kick, h)
     far |= _far(moved, now, rest[LIMIT, n - 1])
     return xi_top, far
@@ -218,7 +232,7 @@ def far_contacts(u, rest):
 
 
 @njit(**NJIT)
-def sweep_elastic(u, v, rest, k0, k, h, kick, u0, series):
+def sweep_elastic(u, v, a_prev, rest, k0, k, h, kick, u0, series):
     """Advance every bead one step under the undamped Hertz law.
 
     rest: the per-contact rest table (``rest_table``); series: CLOSED, NEAR_CLIPPED or NEAR_FREE.
@@ -228,55 +242,86 @@ def sweep_elastic(u, v, rest, k0, k, h, kick, u0, series):
     previous step (0 at the very first step). Returns the top contact's overlap at t_n (m)
     and how many of contacts 1..N-1 are far from rest at t_{n+1}.
     """
-    return _sweep(u, v, rest, k0, k, 0.0, 0.0, h, kick, u0, 0.0, HERTZ, UNDAMPED, series)
+    return _sweep(u, v, a_prev, rest, k0, k, 0.0, 0.0, h, kick, u0, 0.0, HERTZ, UNDAMPED, series)
 
 
 @njit(**NJIT)
-def sweep_damped(u, v, rest, k0, k, d0, d, h, kick, u0, v0, series):
+def sweep_damped(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
     """Advance every bead one step under the viscoelastic Hertz law.
 
     d0, d: damping prefactors per mass (m^-0.5 s^-1).
     rest[FLOOR, k] is the least force increment of contact k: minus its rest force when
     attractive forces are clipped (total force >= 0), -inf for the unclipped law.
     """
-    return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, series)
+    return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, series)
 
 
 @njit(**NJIT, inline="always")
-def _sweep_law(law, u, v, rest, k0, k, d0, d, h, kick, u0, v0, series):
+def _sweep_law(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
     """Dispatch to the sweep of the law code (ELASTIC * 4 + DAMPING) and series, specialised.
 
-    Hooke sweeps take the closed form (it has no square root).
+    Hooke sweeps take the closed form (it has no square root); without damping there is
+    nothing to predict.
     """
     if law == HERTZ * 4 + SQRT:
         if series == NEAR_CLIPPED:
-            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_CLIPPED)
+            return _sweep(
+                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_CLIPPED
+            )
         if series == NEAR_FREE:
-            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_FREE)
-        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, CLOSED)
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_FREE)
+        if series == PREDICTED:
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, PREDICTED)
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, CLOSED)
     if law == HERTZ * 4 + UNDAMPED:
-        if series != CLOSED:  # no damping, no floor
-            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED, NEAR_FREE)
-        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED, CLOSED)
+        if series == NEAR_CLIPPED or series == NEAR_FREE:  # no floor
+            return _sweep(
+                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED, NEAR_FREE
+            )
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED, CLOSED)
     if law == HERTZ * 4 + QUARTER:
         if series == NEAR_CLIPPED:
-            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, NEAR_CLIPPED)
+            return _sweep(
+                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, NEAR_CLIPPED
+            )
         if series == NEAR_FREE:
-            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, NEAR_FREE)
-        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, CLOSED)
+            return _sweep(
+                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, NEAR_FREE
+            )
+        if series == PREDICTED:
+            return _sweep(
+                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, PREDICTED
+            )
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, CLOSED)
     if law == HERTZ * 4 + DASHPOT:
         if series == NEAR_CLIPPED:
-            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, NEAR_CLIPPED)
+            return _sweep(
+                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, NEAR_CLIPPED
+            )
         if series == NEAR_FREE:
-            return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, NEAR_FREE)
-        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, CLOSED)
+            return _sweep(
+                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, NEAR_FREE
+            )
+        if series == PREDICTED:
+            return _sweep(
+                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, PREDICTED
+            )
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, CLOSED)
     if law == HOOKE * 4 + SQRT:
-        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, SQRT, CLOSED)
+        if series == PREDICTED:
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, SQRT, PREDICTED)
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, SQRT, CLOSED)
     if law == HOOKE * 4 + UNDAMPED:
-        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, UNDAMPED, CLOSED)
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, UNDAMPED, CLOSED)
     if law == HOOKE * 4 + QUARTER:
-        return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, QUARTER, CLOSED)
-    return _sweep(u, v, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, DASHPOT, CLOSED)
+        if series == PREDICTED:
+            return _sweep(
+                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, QUARTER, PREDICTED
+            )
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, QUARTER, CLOSED)
+    if series == PREDICTED:
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, DASHPOT, PREDICTED)
+    return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, DASHPOT, CLOSED)
 
 
 def rest_table(xi_rest, k0, k, d0, d, elastic, damping_exponent, clip):
@@ -370,8 +415,8 @@ def driver_state(motion, n, h, amplitude, omega, phase, t_ramp, driver):
 
 @njit(**NJIT)
 def advance(
-    u, v, rest, k0, k, d0, d, law, h,
-    n_begin, n_end, first, motion, driver,
+    u, v, a_prev, rest, k0, k, d0, d, law, h,
+    n_begin, n_end, first, motion, predict, driver,
     amplitude, omega, phase, t_ramp,
     measure_response, n_win0, n_win1, hann, acc, win,
     measure_separation, n_sep0, separation,
@@ -383,12 +428,15 @@ def advance(
     n_win0..n_win1, the first time the top contact is open at or after step n_sep0
     (``separation[0]``, left as is when already set), and z(t_n) into trajectory[n] when
     trajectory is not empty. acc and win carry the response over calls. rest: the rest table
-    (``rest_table``). A sweep takes the near-rest series when no contact is far at t_n.
+    (``rest_table``). A sweep takes the near-rest series when no contact is far at t_n;
+    predict: every sweep predicts the velocities in the damping (a_prev, ``_sweep``).
     """
     top = u.size - 1
     n_win = n_win1 - n_win0
     far = far_contacts(u, rest)
     near = NEAR_CLIPPED if rest[FLOOR, 0] > -math.inf else NEAR_FREE
+    if predict:
+        far, near = True, PREDICTED
     for n in range(n_begin, n_end):
         t = n * h
         if motion == EXACT:
@@ -403,8 +451,8 @@ def advance(
                 window_start(win, 0, n_win)
             accumulate(acc, win, n - n_win0, n_win, hann, z, c, s)
         kick = 0.0 if (first and n == n_begin) else 0.5 * h
-        xi_top, far = _sweep_law(law, u, v, rest, k0, k, d0, d, h, kick, u0, v0,
-                                 CLOSED if far else near)  # fmt: skip
+        series = near if predict or not far else CLOSED
+        xi_top, far = _sweep_law(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series)
         if measure_separation and n >= n_sep0 and xi_top <= 0.0 and separation[0] < 0.0:
             separation[0] = t
         if (n + 1) % check_every == 0:

@@ -21,11 +21,14 @@ CHECK_EVERY = 16  # steps between health checks of the state
 CHUNK_BEAD_STEPS = 20_000_000  # work per kernel call (progress and interrupt granularity)
 
 
-# Scheme variants of other codes: name -> (driver motion code, full first kick). The default
-# "exact" is velocity Verlet in LAMMPS' order from rest (a first half kick of dt/2);
-# "ahead" (KRATOS) is symplectic Euler from rest, v_{1/2} = dt a_0.
-SCHEMES = {"exact": (kernels.EXACT, False), "secant": (kernels.SECANT, False),
-           "euler": (kernels.EULER, False), "ahead": (kernels.AHEAD, True)}  # fmt: skip
+# Schemes: name -> (driver motion code, full first kick, predicted damping velocities). The
+# default "exact" is velocity Verlet in LAMMPS' order from rest (a first half kick of dt/2);
+# "secant", "euler", "ahead" are other codes' (LIGGGHTS, Yade, KRATOS: symplectic Euler from
+# rest, v_{1/2} = dt a_0); "predictor" is velocity Verlet with the velocities in the damping
+# predicted to the force's time, second order for damped scenes.
+SCHEMES = {"exact": (kernels.EXACT, False, False), "secant": (kernels.SECANT, False, False),
+           "euler": (kernels.EULER, False, False), "ahead": (kernels.AHEAD, True, False),
+           "predictor": (kernels.EXACT, False, True)}  # fmt: skip
 
 
 class UnstableStep(ValueError):
@@ -37,13 +40,15 @@ class Run:
     """What to integrate and measure.
 
     transient_periods: drive periods discarded first; periods: drive periods measured;
-    dt: time step (s) or None for the automatic one; window: "hann" or "rectangular";
+    dt: time step (s) or None for the automatic one; tolerance: the relative error of R^-1 the
+    step is chosen for (``engines.accuracy``; dt None), or None; window: "hann" or "rectangular";
     response, separation, trajectory: what to measure (trajectory: z(t) of the top bead).
     """
 
     transient_periods: float = 20.0
     periods: float = 20.0
     dt: float | None = None
+    tolerance: float | None = None
     window: str = "hann"
     response: bool = True
     separation: bool = True
@@ -170,7 +175,7 @@ class ColumnState:
 
     def __init__(self, column: Column, drive: Drive, dt: float, motion: str = "exact"):
         self.column, self.drive, self.dt = column, drive, dt
-        self.motion, self.full_first_kick = SCHEMES[motion]
+        self.motion, self.full_first_kick, self.predict = SCHEMES[motion]
         self.driver = np.zeros(1)  # the Euler-advanced driver position (m)
         n = column.n_beads
         m = column.mass
@@ -187,6 +192,7 @@ class ColumnState:
         u0, _, _, _ = kernels.drive_at(0.0, drive.amplitude, drive.omega, drive.phase, self.t_ramp)
         self.u = np.full(n + 1, u0)
         self.v = np.zeros(n + 1)
+        self.a_prev = np.zeros(n + 1)  # accelerations of the last sweep (m/s^2), predictor
         self.step = 0
         self.v_limit = 1e3 * (
             drive.amplitude * drive.omega * (1.0 + drive.Gamma(column.gravity))
@@ -201,10 +207,10 @@ class ColumnState:
         sep = np.array([-1.0]) if separation is None else separation
         traj = np.empty(0) if trajectory is None else trajectory
         status, n = kernels.advance(
-            self.u, self.v, self.rest, self.k0, self.k,
+            self.u, self.v, self.a_prev, self.rest, self.k0, self.k,
             self.d0, self.d, self.law, self.dt,
             self.step, self.step + n_steps, self.step == 0 and not self.full_first_kick,
-            self.motion, self.driver,
+            self.motion, self.predict, self.driver,
             dr.amplitude, dr.omega, dr.phase, self.t_ramp,
             window[1] > window[0], window[0], window[1], window[2], acc,
             np.zeros(4) if win is None else win,

@@ -17,6 +17,7 @@ from beadcol.engines.tolerance import TOLERANCES, rank, relation
 from beadcol.scene import SceneError
 
 NO_TOLERANCE = (math.nan, math.nan, "no stated tolerance for this pair")
+ESTIMATED = "same model, other time scheme: the rows' error estimates plus round-off"
 
 
 def declared(row: Mapping) -> dict:
@@ -45,8 +46,26 @@ def pair_relation(a: Mapping, b: Mapping) -> str:
 
 
 def tolerance(a: Mapping, b: Mapping) -> tuple[float, float, str]:
-    """(rtol, atol, what differs) of two rows' engines, in either order."""
-    return TOLERANCES.get(pair_relation(a, b), NO_TOLERANCE)
+    """(rtol, atol, what differs) of two rows' engines, in either order.
+
+    Two rows of one model and different schemes that both carry an ``error_estimate`` are
+    held to the sum of their estimates plus round-off, else to the relation's stated
+    tolerance (``TOLERANCES``).
+    """
+    relation = pair_relation(a, b)
+    if relation == "truncation":
+        estimates = [_number(r.get("error_estimate")) for r in (a, b)]
+        if all(map(math.isfinite, estimates)):
+            rtol, atol, _ = TOLERANCES["round-off"]
+            return sum(estimates) + rtol, atol, ESTIMATED
+    return TOLERANCES.get(relation, NO_TOLERANCE)
+
+
+def _number(x) -> float:
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def order(row: Mapping) -> tuple:

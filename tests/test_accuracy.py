@@ -1,0 +1,137 @@
+"""Error estimates on every time-domain row, runs at a stated tolerance, the predictor scheme.
+
+The converged values here are Richardson limits of native-predictor (second order), checked
+against each other at two step pairs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from beadcol.engines import run_engine, scene_from_dict
+from beadcol.model.solver import Run, simulate, time_step
+from beadcol.scene import SceneError
+
+# The issue's small damped column: N = 8, b = 0.05, Omega = 1, Gamma = 0.01, L = 0.04 m,
+# kappa = 1e7 m^2/s^2 (continuum form).
+SMALL = {
+    "column": {"n_beads": 8, "length": 0.04, "kappa": 1e7, "b": 0.05, "density": 2500.0},
+    "drive": {"kind": "bead", "Omega": 1.0, "Gamma": 0.01},
+    "run": {"transient_periods": 40, "periods": 40},
+}
+PAPER_30 = {  # the paper's column with 30 beads of its bead size
+    "column": {"n_beads": 30, "length": 15.0, "kappa": 2000.0, "b": 0.03, "density": 2500.0},
+    "drive": {"kind": "bead", "amplitude": 1e-4, "Omega": 0.7},
+    "run": {"transient_periods": 30, "periods": 20},
+}
+
+
+def _scene(data, **run):
+    data = {**data, "run": {**data["run"], **run}}
+    return scene_from_dict(data)
+
+
+def _at(scene, factor, motion):
+    col, drv = scene.column, scene.drive
+    per_period = time_step(col, drv, Run())[2]
+    dt = drv.period / (2 * round(per_period / factor / 2))
+    run = dataclasses.replace(scene.run, dt=dt, tolerance=None)
+    return dt, simulate(col, drv, run, motion=motion).reciprocal_response
+
+
+def converged(scene) -> float:
+    """The Richardson limit (p = 2) of the predictor at dt_auto and dt_auto / 2."""
+    (h1, r1), (h2, r2) = (_at(scene, f, "predictor") for f in (1.0, 0.5))
+    return r2 + (r2 - r1) / ((h1 / h2) ** 2 - 1)
+
+
+@pytest.fixture(scope="module")
+def small():
+    return _scene(SMALL)
+
+
+@pytest.fixture(scope="module")
+def small_converged(small):
+    return converged(small)
+
+
+def test_the_reference_is_converged(small, small_converged):
+    """Two Richardson pairs of the predictor agree to 2e-9 (measured 5e-10)."""
+    (h1, r1), (h2, r2) = (_at(small, f, "predictor") for f in (0.5, 0.25))
+    finer = r2 + (r2 - r1) / ((h1 / h2) ** 2 - 1)
+    assert abs(finer / small_converged - 1) < 2e-9
+
+
+@pytest.mark.parametrize(("motion", "order"), [("exact", 1), ("predictor", 2)])
+def test_observed_orders_on_the_small_damped_column(small, small_converged, motion, order):
+    """LAMMPS' order is first with damping (1.8e-4 at dt_auto), the predictor second
+    (measured orders 1.01 and 2.00)."""
+    errors = [abs(_at(small, f, motion)[1] / small_converged - 1) for f in (1.0, 0.5, 0.25)]
+    for big, fine in zip(errors, errors[1:], strict=False):
+        assert math.log2(big / fine) == pytest.approx(order, abs=0.1)
+    if motion == "exact":
+        assert 1.5e-4 < errors[0] < 2.2e-4
+    else:  # the scheme's own: velocity Verlet's, as without damping (2.3e-6)
+        assert errors[0] < 3e-6
+
+
+def test_the_predictor_at_a_tolerance_of_1e_6(small, small_converged):
+    """At run.tolerance = 1e-6 the predictor chooses its step (dt_auto / 3.5) and lands
+    within 1e-6 of the converged value (measured 1.9e-7), inside its estimate (2.8e-7)."""
+    scene = dataclasses.replace(small, run=dataclasses.replace(small.run, tolerance=1e-6))
+    row, _ = run_engine("native-predictor", scene)
+    measured = abs(row["reciprocal_response"] / small_converged - 1)
+    assert row["error_step"] <= 1e-6
+    assert measured <= row["error_estimate"] <= 3 * measured
+    assert measured < 1e-6
+
+
+@pytest.mark.parametrize("engine", ["native", "native-predictor", "lammps"])
+def test_every_time_domain_row_carries_an_honest_estimate(engine):
+    """At the automatic step: the estimate bounds the measured error and is within a factor
+    3 of it (measured 1.5: native and LAMMPS 1.3e-5 against 8.8e-6, the predictor 3.0e-8
+    against 2.0e-8)."""
+    pytest.importorskip("lammps") if engine == "lammps" else None
+    scene = _scene(PAPER_30)
+    row, _ = run_engine(engine, scene)
+    assert row["status"] == "ok", row["message"]
+    measured = abs(row["reciprocal_response"] / converged(scene) - 1)
+    assert math.isnan(row["tolerance"])
+    assert row["error_estimate"] == row["error_step"] + row["error_window"]
+    assert "Richardson" in row["error_method"]
+    assert measured <= row["error_estimate"] <= 3 * measured
+
+
+def test_a_tolerance_run_chooses_a_larger_step_and_meets_it():
+    """run.tolerance = 1e-4 on a damped column: four times dt_auto (measured error 3.5e-5,
+    estimate 5.4e-5), the step error at most the tolerance."""
+    auto = _scene(PAPER_30)
+    scene = _scene(PAPER_30, tolerance=1e-4)
+    row, _ = run_engine("native", scene)
+    assert row["tolerance"] == 1e-4
+    assert row["dt"] > 3 * time_step(auto.column, auto.drive, auto.run)[0]
+    assert row["error_step"] <= 1e-4
+    measured = abs(row["reciprocal_response"] / converged(auto) - 1)
+    assert measured <= row["error_estimate"] <= 3 * measured
+
+
+def test_frequency_domain_rows_carry_no_step_estimate():
+    row, _ = run_engine("linear", _scene(PAPER_30))
+    assert math.isnan(row["error_estimate"]) and row["error_method"] == ""
+
+
+@pytest.mark.parametrize(
+    ("run", "message"),
+    [
+        ({"tolerance": 1e-4, "dt": 1e-5}, 'run.tolerance: chooses the step: give dt = "auto"'),
+        ({"tolerance": 1.5}, "run.tolerance: must be a relative error below 1"),
+        ({"tolerance": -1e-3}, "run.tolerance: must be positive"),
+        ({"tolerance": "tight"}, "run.tolerance: must be a number"),
+    ],
+)
+def test_a_bad_tolerance_names_the_field(run, message):
+    with pytest.raises(SceneError, match=message):
+        _scene(PAPER_30, **run)
