@@ -90,13 +90,13 @@ def test_the_predictor_at_a_tolerance_of_1e_6(small, small_converged):
 
 
 @pytest.mark.parametrize("engine", ["native", "native-predictor", "lammps"])
-def test_every_time_domain_row_carries_an_honest_estimate(engine):
+def test_every_time_domain_row_carries_an_honest_estimate(engine, tmp_path):
     """At the automatic step: the estimate bounds the measured error and is within a factor
     3 of it (measured 1.5: native and LAMMPS 1.3e-5 against 8.8e-6, the predictor 3.0e-8
     against 2.0e-8)."""
     pytest.importorskip("lammps") if engine == "lammps" else None
     scene = _scene(PAPER_30)
-    row, _ = run_engine(engine, scene)
+    row, _ = run_engine(engine, scene, tmp_path)
     assert row["status"] == "ok", row["message"]
     measured = abs(row["reciprocal_response"] / converged(scene) - 1)
     assert math.isnan(row["tolerance"])
@@ -120,7 +120,8 @@ def test_a_tolerance_run_chooses_a_larger_step_and_meets_it():
 
 def test_frequency_domain_rows_carry_no_step_estimate():
     row, _ = run_engine("linear", _scene(PAPER_30))
-    assert math.isnan(row["error_estimate"]) and row["error_method"] == ""
+    assert math.isnan(row["error_estimate"])
+    assert row["error_method"] == ""
 
 
 @pytest.mark.parametrize(

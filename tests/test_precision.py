@@ -13,7 +13,7 @@ def tables(tmp_path_factory):
 def test_velocity_verlet_is_second_order_undamped_on_both_engines(tables):
     orders = tables["precision_orders"]
     undamped = orders[orders.scene.str.contains("undamped")]
-    assert set(undamped.method) == {"native", "lammps"}
+    assert set(undamped.method) == {"native", "lammps", "native-predictor"}
     assert undamped.order.between(1.9, 2.4).all(), undamped
 
 
@@ -21,10 +21,24 @@ def test_damping_from_half_step_velocities_is_first_order(tables):
     """LAMMPS' order of operations lags the damping velocity by half a step: the error of a
     damped scene falls towards first order (1.6, 1.25, 1.16 as dt doubles), on both engines."""
     orders = tables["precision_orders"]
-    damped = orders[orders.scene.str.contains("b = 0.03")]
+    damped = orders[orders.scene.str.contains("b = 0.03") & (orders.method != "native-predictor")]
     assert damped.order.between(1.0, 1.7).all(), damped
     largest = damped[damped.method == "native"].sort_values("dt_large").order.iloc[-1]
     assert largest < 1.3
+
+
+def test_the_predictor_is_second_order_with_damping(tables):
+    """native-predictor takes the damping velocities at the force's time: order 2.07 and
+    2.32 on the damped scene (against its own step of dt_auto / 4), 5 to 20 times below
+    LAMMPS' order's error at the same step."""
+    orders = tables["precision_orders"]
+    damped = orders[orders.scene.str.contains("b = 0.03")]
+    predictor = damped[damped.method == "native-predictor"]
+    assert len(predictor) == 2
+    assert predictor.order.between(1.9, 2.5).all(), predictor
+    native = damped[damped.method == "native"].set_index("dt_small").error_small
+    for row in predictor.itertuples():
+        assert row.error_small < native[row.dt_small] / 5
 
 
 def test_lammps_has_the_native_error_at_the_same_setting(tables):

@@ -1,4 +1,4 @@
-"""Estimates study: are the rows' error estimates honest, and what does a tolerance save?
+"""Estimates study: how honest the rows' error estimates are, and what a tolerance saves.
 
 ``run_estimates(out_dir, quick)`` reads ``data/studies/estimates.toml``: a campaign that
 states ``run.tolerance`` and its baseline at the automatic step. It sweeps both (the same
@@ -51,9 +51,10 @@ def _value(scene: dict, key: str) -> str:
 
 
 def converged(scene: dict, row: dict, factors: list[float]) -> float:
-    """The Richardson limit (p = 2) of native-predictor at factors x dt_auto, the row's window.
+    """Return the Richardson limit (p = 2) of native-predictor at factors x dt_auto.
 
-    The row's transient (its tolerance run may have lengthened it) from its steps and dt.
+    The row's own window and transient (a tolerance run may have lengthened it: from the
+    row's steps and dt).
     """
     sc = scene_from_dict(copy.deepcopy(scene))
     col, drv = sc.column, sc.drive

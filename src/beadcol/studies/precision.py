@@ -34,10 +34,16 @@ SOURCE = "studies/precision.toml"
 
 
 def study_engines() -> tuple[str, list[str]]:
-    """Return the study's engine of beadcol's own and its external engines (the data file's)."""
-    classes = files.engine_classes(files.read("precision").get("engines"), SOURCE)
+    """Return the study's engine of beadcol's own and the others (the data file's).
+
+    The others: its external engines, then ``schemes``, other native schemes, which run as
+    the external engines do (the finest steps, against their own converged step).
+    """
+    data = files.read("precision")
+    classes = files.engine_classes(data.get("engines"), SOURCE)
     own = files.reference_engine(classes, SOURCE)
-    return own, [e for e in classes if e != own]
+    schemes = list(files.engine_classes(data.get("schemes", ["native"]), SOURCE))
+    return own, [e for e in classes if e != own] + [e for e in schemes if e != own]
 
 
 def reference_scenes(quick: bool) -> dict[str, dict]:
