@@ -136,3 +136,21 @@ def test_frequency_domain_rows_carry_no_step_estimate():
 def test_a_bad_tolerance_names_the_field(run, message):
     with pytest.raises(SceneError, match=message):
         _scene(PAPER_30, **run)
+
+
+def test_agreement_of_two_schemes_uses_their_estimates():
+    """native against native-predictor: held to the sum of the rows' estimates plus
+    round-off; without estimates (older rows) to the stated truncation tolerance."""
+    from beadcol.report.agreement import ESTIMATED, pair_agreement, tolerance
+
+    base = {"scene_id": "s", "status": "ok", "response_phase": 0.0, "model": "discrete"}
+    a = {**base, "engine": "native", "scheme": "velocity-verlet-lammps",
+         "reciprocal_response": 1.0 + 3e-5, "error_estimate": 2e-5}  # fmt: skip
+    b = {**base, "engine": "native-predictor", "scheme": "velocity-verlet+predictor",
+         "reciprocal_response": 1.0, "error_estimate": 2e-8}  # fmt: skip
+    rtol, atol, what = tolerance(a, b)
+    assert (rtol, atol, what) == (pytest.approx(2e-5 + 2e-8 + 1e-6), 1e-9, ESTIMATED)
+    assert not pair_agreement(a, b)["passed"]  # 3e-5 apart, 2e-5 + 2e-8 known
+    a["error_estimate"] = 4e-5
+    assert pair_agreement(a, b)["passed"]
+    assert tolerance({**a, "error_estimate": math.nan}, b)[:2] == (1e-3, 1e-3)

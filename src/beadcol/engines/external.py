@@ -193,7 +193,7 @@ class ExternalCode(Engine):
         row = self.row(scene)
         row["engine_version"] = self.version()
         row["scheme"] = self.scheme_of(scene)
-        start = time.perf_counter()
+        start = time.perf_counter()  # again after the twin's runs: wall_time_s is the code's
         folder = Path(workdir).resolve() / f"{self.name}_{scene.scene_id}"
 
         def failed(reason: str) -> Outcome:
@@ -208,6 +208,7 @@ class ExternalCode(Engine):
         if scene.run.response and twin is not None:  # the step and its error, by the twin
             plan = accuracy.plan(scene, twin)
             scene = plan.scene
+            start = time.perf_counter()
         try:
             inputs = self.write(scene, folder)
         except ValueError as err:
