@@ -79,8 +79,8 @@ def test_observed_orders_on_the_small_damped_column(small, small_converged, moti
 
 
 def test_the_predictor_at_a_tolerance_of_1e_6(small, small_converged):
-    """At run.tolerance = 1e-6 the predictor chooses its step (dt_auto / 3.5) and lands
-    within 1e-6 of the converged value (measured 1.9e-7), inside its estimate (2.8e-7)."""
+    """At run.tolerance = 1e-6 the predictor chooses its step (dt_auto / 2.1) and lands
+    within 1e-6 of the converged value (measured 5.3e-7), inside its estimate (8.0e-7)."""
     scene = dataclasses.replace(small, run=dataclasses.replace(small.run, tolerance=1e-6))
     row, _ = run_engine("native-predictor", scene)
     measured = abs(row["reciprocal_response"] / small_converged - 1)

@@ -11,9 +11,10 @@ converged value of its model at its window (dt -> 0), as ``error_step`` plus
   R^-1, which a transient that has not died out makes large.
 
 With ``run.tolerance`` (relative, on R^-1) the step is chosen instead of given: from
-``START_FRACTION`` of the stability bound, halved until ``error_step`` is at most the
-tolerance (the order predicts how many halvings), and the transient is doubled (at most
-``MAX_DOUBLINGS`` times) while ``error_window`` exceeds it. ``plan`` does both for any engine.
+``START_FRACTION`` of the stability bound, shrunk to what the order predicts (times
+``MARGIN``) until ``error_step`` is at most the tolerance, and the transient is doubled (at
+most ``MAX_DOUBLINGS`` times) while ``error_window`` exceeds it. ``plan`` does both for any
+engine.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from beadcol.scene import Scene
 
 SAFETY = 1.5  # the reported step error over Richardson's asymptotic estimate
 START_FRACTION = 0.4  # a tolerance run's first step, of the stability bound (2 dt at 0.8)
-MAX_HALVINGS = 12
+MAX_STEPS = 12  # step changes at most
+MARGIN = 0.9  # the predicted step's margin below the step that would just meet the tolerance
 MAX_DOUBLINGS = 3
 # The native twin (``solver.SCHEMES``) of each scheme a time-domain engine runs.
 TWINS = {
@@ -111,7 +113,7 @@ def plan(scene: Scene, motion: str, progress: bool = False) -> Plan:
 
     transient = run.transient_periods
     for _ in range(MAX_DOUBLINGS + 1):
-        for _ in range(MAX_HALVINGS):
+        for _ in range(MAX_STEPS):
             what = f"step: Richardson p = {p}, native {motion} at dt, 2 dt"
             fine, coarse = at(dt, transient), at(2 * dt, transient)
             error = _step_error(fine, coarse, p)
@@ -124,8 +126,8 @@ def plan(scene: Scene, motion: str, progress: bool = False) -> Plan:
                     break
             if fine.status != "ok" or coarse.status != "ok" or not math.isfinite(error):
                 dt /= 2
-            else:  # halvings the order predicts, one at least
-                dt /= 2 ** max(1, math.ceil(math.log2(error / tol) / p))
+            else:  # the step the order predicts, with a margin
+                dt = _even_step(drv.period, dt * MARGIN * (tol / error) ** (1 / p))
         window = fine.response_spread / abs(fine.reciprocal_response)
         if not window > tol or not run.response:
             break
