@@ -9,12 +9,14 @@ import pytest
 import beadcol.engines.lammps as lammps_engine
 from beadcol.engines import run_engine, scene_from_dict
 from beadcol.engines.lammps import deck as decks
+from beadcol.engines.lammps import timing
 from beadcol.model import kernels
+from beadcol.model.solver import schedule
 
 
 def scene(kind="bead", pair_style="granular", n_beads=10, b=0.0, clip=False, periods=(2, 10),
-          **drive):  # fmt: skip
-    """Paper-like continuum scene (L = N/2 m), short run."""
+          measure=None, **drive):  # fmt: skip
+    """Paper-like continuum scene (L = N/2 m), short run (measure: default the trajectory)."""
     column = {"n_beads": n_beads, "length": 50.0 * n_beads / 100, "kappa": 2000.0, "b": b,
               "density": 2500.0, "clip_attractive": clip}  # fmt: skip
     drive = {"kind": kind, "Omega": 1.0} | drive
@@ -23,7 +25,7 @@ def scene(kind="bead", pair_style="granular", n_beads=10, b=0.0, clip=False, per
     return scene_from_dict({
         "column": column, "drive": drive,
         "run": {"transient_periods": periods[0], "periods": periods[1]},
-        "measure": {"trajectory": True}, "lammps": {"pair_style": pair_style},
+        "measure": measure or {"trajectory": True}, "lammps": {"pair_style": pair_style},
     })  # fmt: skip
 
 
@@ -154,3 +156,169 @@ def test_unsafe_work_folder_and_wall_ramp_are_failed_rows(tmp_path):
     row, _ = run_engine("lammps", sc, tmp_path)
     assert row["status"] == "failed"
     assert "ramp" in row["message"]
+
+
+def agree(sc, tmp_path):
+    """Run native and LAMMPS; assert round-off agreement (1e-6 A0, 1e-9 in R^-1)."""
+    native, z_native = run_engine("native", sc, tmp_path)
+    lmp, z_lammps = run_engine("lammps", sc, tmp_path)
+    assert lmp["status"] == "ok", lmp["message"]
+    assert native["steps"] == lmp["steps"]
+    assert np.max(np.abs(z_native - z_lammps)) < 1e-6 * sc.drive.amplitude
+    assert abs(lmp["reciprocal_response"] / native["reciprocal_response"] - 1) < 1e-9
+    return lmp
+
+
+def phase_steps_scene(steps, **kw):
+    """The scene at the phase of a whole number of steps past the cosine's quarter period."""
+    sc = scene("bead", **kw)
+    dt = schedule(sc.column, sc.drive, sc.run)[0]
+    shifted = scene("bead", phase=steps * sc.drive.omega * dt, **kw)
+    assert schedule(shifted.column, shifted.drive, shifted.run)[0] == dt
+    return shifted
+
+
+# (Omega, phase, whether a whole origin step gives the phase to fix move wiggle): a quarter
+# period of whole steps (716 and 896 steps per period at Omega = 1), a phase of 5 steps, half
+# steps (478 and 598 steps at Omega = 1.5), a phase of no whole step
+DRIVES = [(1.0, 0.0, True), (1.0, 5, True), (1.5, 0.0, False), (1.0, 1.0, False)]
+
+
+@pytest.mark.parametrize("wiggle", [False, True])
+@pytest.mark.parametrize(("omega", "phase", "whole"), DRIVES)
+@pytest.mark.parametrize("pair_style", ["granular", "gran/hertz/history"])
+@pytest.mark.parametrize("b", [0.0, 0.03])
+def test_unramped_bead_drive_evaluates_no_formula(tmp_path, monkeypatch, wiggle, omega, phase,
+                                                  whole, pair_style, b):  # fmt: skip
+    """The driven bead follows an atom turned by fix move rotate, or (BEAD_WIGGLE) moves by
+    fix move wiggle where the origin step sets the phase: no formula of time is evaluated,
+    and LAMMPS = native."""
+    monkeypatch.setattr(decks, "BEAD_WIGGLE", wiggle)
+    kw = {"n_beads": 10, "b": b, "pair_style": pair_style, "Omega": omega}
+    sc = phase_steps_scene(phase, **kw) if isinstance(phase, int) else scene(phase=phase, **kw)
+    dt, _, per_period = schedule(sc.column, sc.drive, sc.run)[:3]
+    deck = decks.render(sc, tmp_path / "deck")
+    text = deck.path.read_text()
+    assert "variable        dz" not in text
+    assert "variable        vz" not in text
+    assert "time" not in "".join(ln for ln in text.splitlines() if ln.startswith("variable"))
+    origin = decks.bead_wiggle_origin(sc, dt)
+    assert (origin is not None) == whole
+    data = deck.data_path.read_text().splitlines()
+    if wiggle and whole:
+        assert deck.drive == "wiggle"
+        assert f"reset_timestep  {origin}\n" in text
+        assert "fix             drive driven move wiggle NULL NULL" in text
+        assert "move rotate" not in text
+        assert data[2] == "11 atoms"
+        # A sin(w (n - origin) dt) = A cos(w n dt + phase)
+        left = (origin + (sc.drive.phase + math.pi / 2) / (sc.drive.omega * dt)) % per_period
+        assert min(left, per_period - left) < 1e-9
+    else:
+        assert deck.drive == "follow"
+        assert "fix             drive_phase phase move rotate" in text
+        assert "move wiggle" not in text
+        assert "set             atom" not in text  # the driven bead stays at A cos(phase)
+        z_start = 1e-4 * math.cos(sc.drive.phase)
+        assert f"variable        zdrive equal z[12]-({z_start!r})\n" in text
+        assert data[2] == "12 atoms"  # 11 beads and the phase atom
+        x, y, z = map(float, data[-1].split()[-3:])
+        assert y == 4 * sc.column.radius  # beyond the pair cutoff 2.2 R
+        assert (x, z) == (1e-4 * math.sin(sc.drive.phase), z_start)
+    assert ("velocity        driven set" in text) == (b > 0)
+    agree(sc, tmp_path)
+
+
+def test_exact_period_gives_omega_to_fix_move():
+    for omega in (1.0, 0.707641285619235, 4.2, 123.456):
+        period = decks.exact_period(omega, 2 * math.pi / omega)
+        assert period == pytest.approx(2 * math.pi / omega, rel=1e-15)
+        assert 2 * math.pi / period == omega
+
+
+def test_ramped_bead_drive_keeps_its_formula(tmp_path):
+    deck = decks.render(scene("bead", b=0.03, periods=(4, 4), ramp_periods=3), tmp_path)
+    text = deck.path.read_text()
+    assert deck.drive == "ramp"
+    assert "fix             drive driven move variable NULL NULL v_dz NULL NULL v_vz" in text
+    assert "move wiggle" not in text
+    assert "move rotate" not in text
+
+
+@pytest.mark.parametrize("kind", ["bead", "wall"])
+def test_neighbour_list_is_built_once_and_keeps_recontacts(tmp_path, kind):
+    """neigh_modify once: the set-up list holds every adjacent pair; the bouncing column's top
+    contacts open and close with it (LAMMPS = native), and it is never rebuilt."""
+    sc = scene(kind, n_beads=3, b=0.3, periods=(1, 4), Gamma=2.0, Omega=3.0)
+    lmp = agree(sc, tmp_path)
+    assert lmp["separated"]
+    folder = tmp_path / f"lammps_{sc.scene_id}"
+    text = (folder / "in.lmp").read_text()
+    assert "neigh_modify    once yes" in text
+    assert "fix             integrate free nve\n" in text
+    # no pe or pressure compute that per-step fixes schedule: no energy and virial tallies
+    assert "uncompute       thermo_pe\nuncompute       thermo_press\n" in text
+    assert timing.parse_log((folder / "log.lammps").read_text())["neighbor_builds"] == 0
+    if kind == "wall":
+        assert "group           bottom id 1" in text
+        assert "fix             wall bottom wall/gran" in text
+
+
+@pytest.mark.parametrize("kind", ["bead", "wall"])
+@pytest.mark.parametrize("pair_style", ["granular", "gran/hertz/history"])
+def test_heights_recorded_over_the_window_only(tmp_path, kind, pair_style):
+    """Without a trajectory the deck records from the first measured step on (fix ave/time
+    start, in the same run): the heights there, R^-1 and the separation are those of the
+    deck recording every step, bit for bit; earlier samples repeat the first recorded one."""
+    kw = {"n_beads": 3, "b": 0.3, "pair_style": pair_style, "periods": (1, 4), "Gamma": 2.0,
+          "Omega": 3.0}  # fmt: skip
+    full = scene(kind, **kw)
+    window = scene(kind, measure={"trajectory": False}, **kw)
+    engine = lammps_engine.LammpsEngine()
+    deck_full = engine.write(full, tmp_path / "full")
+    deck = engine.write(window, tmp_path / "window")
+    n0 = deck.first_measured
+    assert deck_full.first_recorded == 0
+    assert deck.first_recorded == n0 > 0
+    text = deck.path.read_text()
+    assert f"ave/time 1 1 1 v_ztop v_zlow start {n0}\n" in text
+    assert "fix             record all vector 1 f_record_window[1] f_record_window[2]" in text
+    z_full, below_full = engine.simulate(deck_full)
+    z, below = engine.simulate(deck)
+    assert np.array_equal(z[n0:], z_full[n0:])
+    assert np.array_equal(below[n0:], below_full[n0:])
+    assert np.all(z[:n0] == z[n0])
+    assert np.all(below[:n0] == below[n0])
+    row_full, _ = run_engine("lammps", full, tmp_path)
+    row, trajectory = run_engine("lammps", window, tmp_path)
+    assert trajectory is None
+    assert row["separated"]
+    for key in ("reciprocal_response", "response_phase", "separation_time"):
+        assert row[key] == row_full[key], key
+
+
+def test_nothing_measured_records_nothing(tmp_path):
+    """No response, separation or trajectory (the speed study's scenes): no recording fix;
+    the engine checks the final heights."""
+    measure = {"response": False, "separation": False, "trajectory": False}
+    sc = scene("bead", b=0.03, measure=measure)
+    engine = lammps_engine.LammpsEngine()
+    deck = engine.write(sc, tmp_path / "deck")
+    assert deck.first_recorded == deck.steps
+    assert "fix             record" not in deck.setup
+    z, below = engine.simulate(deck)
+    assert below is None
+    _, z_full = run_engine("lammps", scene("bead", b=0.03), tmp_path)
+    assert np.all(z == z_full[-1])
+    row, _ = run_engine("lammps", sc, tmp_path)
+    assert row["status"] == "ok", row["message"]
+
+
+def test_removing_a_fix_removes_the_ones_serving_it():
+    setup = ("fix             drive_phase phase move rotate 0 1 0 0 1 0 1.0 units box\n"
+             "fix             drive driven move variable NULL NULL v_zdrive NULL NULL NULL\n"
+             "fix             record_window all ave/time 1 1 1 v_ztop start 10\n"
+             "fix             record all vector 1 f_record_window\n")  # fmt: skip
+    assert timing.fixes_to_remove(setup, ["record", "record_below"]) == ["record", "record_window"]
+    assert timing.fixes_to_remove(setup, ["drive"]) == ["drive", "drive_phase"]
+    assert timing.fixes_to_remove(setup, ["grav"]) == []

@@ -139,3 +139,40 @@ def test_cross_version_regression_against_the_pypi_baseline(tmp_path, engines_fi
     numeric = table[table.quantity != "separated"]
     assert numeric.difference.astype(float).max() < 1e-10
     assert not table[table.quantity == "separated"].moved.any()
+
+
+@pytest.mark.parametrize("kind", ["bead", "wall"])
+@pytest.mark.parametrize("trajectory", [False, True])
+def test_debian_lmp_records_the_window_or_every_step(tmp_path, engines_file, kind, trajectory):
+    """fix ave/time writes the step and both heights: from the first measured step on, or
+    from the set-up's step 0 for a trajectory; the top bead = native to 1e-6 A0, the response
+    to 1e-9, the bouncing column's first separation at the same step."""
+    import numpy as np
+
+    from beadcol.engines import run_engine, scene_from_dict
+    from beadcol.engines.lammps.executable import load
+
+    sc = scene_from_dict({
+        "column": {"n_beads": 3, "length": 1.5, "kappa": 2000.0, "b": 0.3, "density": 2500.0},
+        "drive": {"kind": kind, "Gamma": 2.0, "Omega": 3.0},
+        "run": {"transient_periods": 1, "periods": 4}, "measure": {"trajectory": trajectory},
+    })  # fmt: skip
+    engine = load(engines_file)["lmp"]()
+    deck = engine.write(sc, tmp_path / "deck")
+    first = 0 if trajectory else deck.first_measured
+    assert deck.first_recorded == first
+    assert f"v_ztop v_zlow start {first} file" in deck.path.read_text()
+    row, z = engine.run(sc, tmp_path)
+    native, z_native = run_engine("native", sc, tmp_path)
+    assert row["status"] == "ok", row["message"]
+    assert row["separated"]
+    assert row["separation_time"] == native["separation_time"]
+    assert abs(row["reciprocal_response"] / native["reciprocal_response"] - 1) < 1e-9
+    lines = [ln for ln in (tmp_path / f"lmp_{sc.scene_id}" / "top.txt").read_text().splitlines()
+             if not ln.startswith("#")]  # fmt: skip
+    assert len(lines) == deck.steps + 1 - first
+    assert int(lines[0].split()[0]) == first
+    if trajectory:
+        assert np.max(np.abs(z - z_native)) < 1e-6 * sc.drive.amplitude
+    else:
+        assert z is None

@@ -95,11 +95,35 @@ def recorded(lmp, name: str, n: int) -> np.ndarray:
     return z
 
 
+def filled(z: np.ndarray | None, first: int) -> np.ndarray | None:
+    """Return the heights with the samples before ``first`` (not recorded) set to its sample."""
+    if z is not None and first > 0:
+        z[:first] = z[first]
+    return z
+
+
+def deck_heights(lmp, deck: Deck) -> tuple[np.ndarray, np.ndarray | None]:
+    """Return the top bead's heights (m) at steps 0..steps after the run, and the bead's below.
+
+    Samples before ``deck.first_recorded`` are copies of that step's (``Deck``); a deck that
+    records nothing gives the final heights at every step.
+    """
+    n = deck.steps + 1
+    if deck.first_recorded >= deck.steps:
+        z = np.full(n, float(lmp.extract_variable("ztop")))
+        below = np.full(n, float(lmp.extract_variable("zlow"))) if deck.below_id else None
+        return z, below
+    z = recorded(lmp, "zrecord", n)
+    below = recorded(lmp, "zbelow", n) if deck.below_id else None
+    return filled(z, deck.first_recorded), filled(below, deck.first_recorded)
+
+
 class LammpsEngine(ExternalCode):
     """LAMMPS' GRANULAR package through its Python module, in the harness' process.
 
     The deck is rendered from the templates beside this module (``deck.render``); the top
-    bead's z is recorded every step and measured by the same code as the native engine.
+    bead's z is recorded every step the measurement uses and measured by the same code as the
+    native engine.
     """
 
     name = "lammps"
@@ -155,8 +179,7 @@ class LammpsEngine(ExternalCode):
         try:
             lmp = open_deck(deck, log)
             lmp.command(deck.run)
-            z = recorded(lmp, "zrecord", deck.steps + 1)
-            below = recorded(lmp, "zbelow", deck.steps + 1) if deck.below_id else None
+            z, below = deck_heights(lmp, deck)
         except Exception as err:
             raise RuntimeError(_error_line(err, log)) from None
         finally:

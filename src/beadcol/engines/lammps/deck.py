@@ -29,6 +29,14 @@ DAMPING = {"viscoelastic": "viscoelastic", "velocity": "velocity",
            "mass_velocity": "mass_velocity", "tsuji": "tsuji",
            "restitution": "coeff_restitution"}  # fmt: skip
 SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")
+# An unramped bead drive: the driven bead follows a turning atom (fix move rotate, any phase;
+# at phase 0 its height is the former formula's to the bit, its velocity to an ulp: the
+# shipped regression baseline holds), or, with BEAD_WIGGLE and where a whole origin step gives
+# the phase, fix move wiggle moves it: about 0.9 us a step cheaper (no equal-style variable),
+# but its sine of a shifted argument moves 8 of the regression campaign's 96 checks just past
+# the baseline's 1e-12 (R^-1 by up to 1.3e-12 relative, the phase by 1.6e-12: round-off); turn
+# it on with a new baseline (beadcol regress --update)
+BEAD_WIGGLE = False
 
 
 def pair_style(scene: Scene) -> str:
@@ -105,9 +113,29 @@ class Deck:
     steps: int
     first_measured: int
     dt: float
-    below_id: int  # atom below the top bead, 0 for the wall
-    z_start_top: float = 0.0  # the top bead's height in the data file (m)
-    z_start_below: float = 0.0  # and the bead's below it
+    below_id: int  # atom below the top bead when it is recorded, else 0
+    # the first step the run records (steps + 1 samples are returned all the same: the earlier
+    # ones are copies of this step's); steps: the run records nothing, the engine reads the
+    # final heights
+    first_recorded: int = 0
+    drive: str = ""  # how a bead drive moves the driven bead: wiggle, follow or ramp
+
+
+def whole_steps(shift: float, period_steps: float) -> int | None:
+    """Return a step origin >= 0 equal to ``-shift`` steps modulo a period of period_steps.
+
+    None when ``shift`` is not a whole number of steps to round-off (1e-12 of it), or when a
+    positive one needs the period to be a whole number of steps and it is not.
+    """
+    steps = round(shift)
+    if abs(shift - steps) > 1e-12 * max(1.0, abs(shift)):
+        return None
+    if steps <= 0:
+        return -steps
+    per_period = round(period_steps)
+    if abs(period_steps - per_period) > 1e-9 * period_steps:
+        return None
+    return (-steps) % per_period
 
 
 def wiggle_origin(scene: Scene, dt: float) -> int:
@@ -122,11 +150,60 @@ def wiggle_origin(scene: Scene, dt: float) -> int:
     return (-steps) % per_period
 
 
+def bead_wiggle_origin(scene: Scene, dt: float) -> int | None:
+    """Step origin of ``fix move wiggle`` making the driven bead follow A cos(omega t + phase).
+
+    LAMMPS' wiggle (fix_move.cpp) sets z = z_c + A sin(w (step - origin) dt) and v_z =
+    A w cos(w (step - origin) dt), w = 2 pi / period: both equal the drive's A cos(w t +
+    phase) and -A w sin(w t + phase) when w origin dt = -(phase + pi / 2) modulo 2 pi, that is
+    when (phase + pi / 2) / (omega dt) is a whole number of steps (at phase 0: a quarter
+    period). None when it is not.
+    """
+    drv = scene.drive
+    return whole_steps((drv.phase + math.pi / 2) / (drv.omega * dt), drv.period / dt)
+
+
+def exact_period(omega: float, period: float) -> float:
+    """Return a period whose 2 pi / period in double precision (fix move's w) is omega itself.
+
+    The nearest such double to ``period`` within 4 ulps, else ``period``.
+    """
+    candidates = [period]
+    for direction in (math.inf, -math.inf):
+        p = period
+        for _ in range(4):
+            p = math.nextafter(p, direction)
+            candidates.append(p)
+    return next((p for p in candidates if 2.0 * math.pi / p == omega), period)
+
+
+def first_recorded(scene: Scene, n_trans: int, n_end: int) -> int:
+    """Return the first step whose heights the measurement uses.
+
+    0 for a trajectory, the first measured step for a response or a separation, else the last
+    step (only the final state is checked).
+    """
+    run = scene.run
+    if run.trajectory:
+        return 0
+    if run.response or run.separation:
+        return n_trans
+    return n_end
+
+
 def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     """Write the scene's data file and deck into workdir.
 
     record: "memory" (``fix vector``, read through the Python module) or "file" (``fix
-    print`` of 17 digits into ``top.txt``, for an executable).
+    ave/time`` writing the step and 17 digits of each height into ``top.txt``, for an
+    executable). Heights are recorded from ``first_recorded`` on (``Deck.first_recorded``).
+
+    The driven bead of an unramped bead drive follows an atom far from the column (in no
+    neighbour list) turning about an axis along y by ``fix move rotate``, whose height is A
+    cos(w t + phase) exactly (``Deck.drive`` "follow"); with ``BEAD_WIGGLE``, ``fix move
+    wiggle`` moves it where the phase is a whole number of steps from a quarter period
+    (``bead_wiggle_origin``, "wiggle"); a ramped drive evaluates its formula (``fix move
+    variable``, "ramp").
     """
     col, drv, run = scene.column, scene.drive, scene.run
     workdir = Path(workdir).resolve()
@@ -140,30 +217,56 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     t_ramp = drv.ramp_periods * drv.period
     ramp0 = 0.0 if t_ramp > 0 else 1.0
     z_start = drv.amplitude * ramp0 * math.cos(drv.phase)
-    heights = col.rest_heights(drv.kind) + z_start
+    rest = col.rest_heights(drv.kind)
+    heights = rest + z_start
     atoms = heights[1:] if wall else heights
     types = np.ones(atoms.size, int) if wall else np.r_[1, np.full(col.n_beads, 2)]
-    d, side = number(2 * col.radius), number(6 * col.radius)
-    zlo, zhi = heights[0] - 4 * col.radius - 2 * drv.amplitude, heights[-1] + 4 * col.radius
+    origin = None if (wall or t_ramp > 0 or not BEAD_WIGGLE) else bead_wiggle_origin(scene, dt)
+    if wall:
+        motion = ""
+    elif t_ramp > 0:
+        motion = "ramp"
+    else:
+        motion = "follow" if origin is None else "wiggle"
+    r, d, side = col.radius, number(2 * col.radius), number(6 * col.radius)
+    zlo = heights[0] - 4 * r - 2 * drv.amplitude  # (below -A, the phase atom's lowest)
+    zhi = heights[-1] + 4 * r
     lines = [
-        "beadcol column", "", f"{atoms.size} atoms", f"{types.max()} atom types",
-        f"-{side} {side} xlo xhi", f"-{side} {side} ylo yhi",
+        "beadcol column", "", f"{atoms.size + (motion == 'follow')} atoms",
+        f"{types.max()} atom types", f"-{side} {side} xlo xhi", f"-{side} {side} ylo yhi",
         f"{number(zlo)} {number(zhi)} zlo zhi", "", "Atoms # sphere", "",
     ]  # fmt: skip
     rho = number(col.density)
     lines += [f"{i + 1} {t} {d} {rho} 0.0 0.0 {number(z)}" for i, (t, z) in
               enumerate(zip(types, atoms, strict=True))]  # fmt: skip
+    # the phase atom: at (A sin(phase), 4 R, A cos(phase)), turning about the axis along y
+    # through (0, 4 R, 0); 4 R from the column, beyond the pair cutoff 2 R + skin
+    phase_y = number(4 * r)
+    if motion == "follow":
+        a_x = number(drv.amplitude * math.sin(drv.phase))
+        a_z = number(drv.amplitude * math.cos(drv.phase))
+        lines.append(f"{atoms.size + 1} 1 {d} {rho} {a_x} {phase_y} {a_z}")
     data_path = workdir / "column.data"
     data_path.write_text("\n".join(lines) + "\n")
+    below = run.separation and atoms.size > 1
+    first = first_recorded(scene, n_trans, n_end)
     values = {
         "n_beads": str(col.n_beads), "scene_id": scene.scene_id, "data_file": str(data_path),
         "mass": number(col.mass), "gravity": number(col.gravity), "dt": number(dt),
         "amplitude": number(drv.amplitude), "omega": number(drv.omega),
         "phase": number(drv.phase), "z_start": number(z_start), "t_ramp": number(t_ramp),
         "period": number(drv.period), "wall_lo": number(-drv.amplitude),
-        "skin": number(0.2 * col.radius), "steps": str(n_end),
+        "skin": number(0.2 * r), "steps": str(n_end),
         "top_id": str(atoms.size), "below_id": str(atoms.size - 1),
         "limit_damping": " limit_damping" if (damped and col.clip_attractive) else "",
+        "z_rest": number(rest[0]), "z_driver": number(heights[0]),
+        "v_driver": number(-drv.amplitude * drv.omega * math.sin(drv.phase)),
+        "wiggle_origin": str(origin or 0), "phase_id": str(atoms.size + 1),
+        "drive_period": number(exact_period(drv.omega, drv.period)),
+        "phase_y": phase_y, "first_recorded": str(first),
+        "record_values": " v_ztop v_zlow" if below else " v_ztop",
+        "window_values": (" f_record_window[1] f_record_window[2]" if below
+                          else " f_record_window"),
     }  # fmt: skip
     values.update({k: number(v) for k, v in lammps_coefficients(scene).items()})
     values.update(words)
@@ -171,15 +274,19 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     values["gamma_wall_classic"] = values["gamma_wall"] if float(values["gamma_wall"]) else "1e-300"
     if wall:
         values["wiggle_origin"] = str(wiggle_origin(scene, dt))
-    flags = {"granular": pair_style(scene) == "granular", "damped": damped, "ramp": t_ramp > 0,
-             "below": run.separation and atoms.size > 1}  # fmt: skip
+    flags = {"granular": pair_style(scene) == "granular", "damped": damped,
+             "ramp": motion == "ramp", "wiggle": motion == "wiggle",
+             "follow": motion == "follow", "below": below}  # fmt: skip
     flags["classic"] = not flags["granular"]
     flags["memory"], flags["file"] = record == "memory", record == "file"
+    # memory: every step's heights (fix vector), from a later step through fix ave/time, or
+    # none (the engine reads the final heights)
+    flags["full"], flags["window"] = first == 0, 0 < first < n_end
+    flags["recorded"] = record == "file" or first < n_end
     values["record_file"] = str(workdir / "top.txt")
     text = fill(TEMPLATES / ("wall_column.lmp" if wall else "bead_column.lmp"), flags, values)
     path = workdir / "in.lmp"
     path.write_text(text)
     setup, _, run_part = text.partition("# --- run ---\n")
-    below = atoms.size - 1 if flags["below"] else 0
-    return Deck(setup, run_part.strip(), path, data_path, n_end, n_trans, dt, below,
-                float(atoms[-1]), float(atoms[-2]) if atoms.size > 1 else 0.0)  # fmt: skip
+    return Deck(setup, run_part.strip(), path, data_path, n_end, n_trans, dt,
+                atoms.size - 1 if below else 0, first, motion)  # fmt: skip

@@ -8,7 +8,7 @@ Each is named in an engines file (``beadcol --engines FILE``, or the environment
     command = ["lmp"]                 # or ["mpirun", "--allow-run-as-root", "-np", "2", "lmp"]
     timeout_s = 600                   # optional
 
-It renders the in-process engine's templates, recording the top bead with ``fix print`` to
+It renders the in-process engine's templates, recording the top bead with ``fix ave/time`` to
 a file at 17 digits, runs the command on the deck in its own folder, and measures the heights
 with the same code. Its version is read from the executable's own output.
 """
@@ -82,14 +82,16 @@ class LammpsExecutable(LammpsEngine):
         why = failure(done, "ERROR")
         if why:
             raise RuntimeError(why)
-        values = np.loadtxt(record, comments="#", ndmin=2) if record.exists() else np.empty((0, 1))
-        if values.shape[0] == deck.steps:  # fix print starts at step 1: step 0 is the data file
-            first = np.array([[deck.z_start_top, deck.z_start_below]])[:, : values.shape[1]]
-            values = np.vstack([first, values])
-        if values.shape[0] != deck.steps + 1:
-            raise RuntimeError(f"recorded {values.shape[0]} samples, expected {deck.steps + 1}")
-        below = values[:, 1] if deck.below_id else None
-        return values[:, 0], below
+        values = np.loadtxt(record, comments="#", ndmin=2) if record.exists() else np.empty((0, 2))
+        # fix ave/time writes the step, then the heights, from the first recorded step on
+        expected = np.arange(deck.first_recorded, deck.steps + 1)
+        if values.shape[0] != expected.size or not np.array_equal(values[:, 0], expected):
+            raise RuntimeError(f"recorded {values.shape[0]} samples, expected {expected.size}")
+        z = np.empty((deck.steps + 1, values.shape[1] - 1))
+        z[deck.first_recorded :] = values[:, 1:]
+        z[: deck.first_recorded] = values[0, 1:]
+        below = z[:, 1] if deck.below_id else None
+        return z[:, 0], below
 
 
 def load(path: str | Path) -> dict[str, type[LammpsExecutable]]:

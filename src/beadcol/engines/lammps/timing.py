@@ -64,24 +64,39 @@ def parse_log(text: str) -> dict:
     return out
 
 
+def fixes_to_remove(setup: str, remove: Sequence[str]) -> list[str]:
+    """Return the deck's fixes among ``remove``, each followed by the ones that serve it.
+
+    Those are named ``NAME_*``: ``record_window`` feeds ``record``, ``drive_phase`` leads
+    ``drive``; they are removed after it.
+    """
+    fixes = re.findall(r"^fix\s+(\S+)\s", setup, re.M)
+    out = []
+    for name in remove:
+        for fix in [f for f in fixes if f == name] + [f for f in fixes if f.startswith(f"{name}_")]:
+            if fix not in out:
+                out.append(fix)
+    return out
+
+
 def time_run(scene: Scene, workdir: Path, remove: Sequence[str] = ()) -> dict:
     """Time the run command of the scene's deck on a fresh LAMMPS instance.
 
-    ``remove``: fixes of the deck to remove before the run, where the deck has them (a
-    diagnostic of their cost: ``record`` and ``record_below`` record the heights, ``drive``
-    moves the driven bead). Returns ``seconds`` and ``cpu_seconds`` of the run command,
-    ``steps``, ``dt`` (s), ``z_top`` (the top bead's final height, m); ``breakdown``, the
-    parsed log; ``columns``, this engine's columns of the speed table; ``compare``, further
-    timings of the run (s) to compare with other engines: ``loop``, LAMMPS' loop time.
+    ``remove``: fixes of the deck to remove before the run, where the deck has them, with the
+    fixes that serve them (``fixes_to_remove``; a diagnostic of their cost: ``record`` records
+    the heights, ``drive`` moves the driven bead). Returns ``seconds`` and ``cpu_seconds`` of
+    the run command, ``steps``, ``dt`` (s), ``z_top`` (the top bead's final height, m);
+    ``breakdown``, the parsed log; ``columns``, this engine's columns of the speed table;
+    ``compare``, further timings of the run (s) to compare with other engines: ``loop``,
+    LAMMPS' loop time.
     """
     workdir = Path(workdir)
     deck = render(scene, workdir)
     log = workdir / "log.lammps"
     lmp = open_deck(deck, log)
     try:
-        for fix in remove:
-            if re.search(rf"^fix\s+{re.escape(fix)}\s", deck.setup, re.M):
-                lmp.command(f"unfix {fix}")
+        for fix in fixes_to_remove(deck.setup, remove):
+            lmp.command(f"unfix {fix}")
         start, cpu = time.perf_counter(), time.thread_time()
         lmp.command(f"run {deck.steps} post yes")
         seconds, cpu = time.perf_counter() - start, time.thread_time() - cpu
