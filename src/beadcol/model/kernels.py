@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import literally, njit
 
 from .config import NJIT
 from .response import accumulate, window_start
@@ -175,7 +175,7 @@ def _far(below, above, limit):
     return abs(below - above) > limit
 
 
-@njit(**NJIT, inline="always")
+@njit(**NJIT)
 def _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping, series):
     """Advance every bead one step under the law (elastic, damping); see ``sweep_damped``.
 
@@ -187,6 +187,9 @@ def _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping, 
     overlap at t_n (m) and whether any of contacts 1..N-1 is far from rest at t_{n+1}: the
     next sweep takes the series when none is.
     """
+    literally(elastic)  # compiled once per law and mode, each on its own (cached)
+    literally(damping)
+    literally(series)
     n = u.size - 1
     xi_top = rest[XI, n - 1] + ((u[n - 1] if n > 1 else u0) - u[n])
     dxi = u0 - u[1]
@@ -242,7 +245,11 @@ def sweep_elastic(u, v, a_prev, rest, k0, k, h, kick, u0, series):
     previous step (0 at the very first step). Returns the top contact's overlap at t_n (m)
     and how many of contacts 1..N-1 are far from rest at t_{n+1}.
     """
-    return _sweep(u, v, a_prev, rest, k0, k, 0.0, 0.0, h, kick, u0, 0.0, HERTZ, UNDAMPED, series)
+    if series == CLOSED:
+        return _sweep(
+            u, v, a_prev, rest, k0, k, 0.0, 0.0, h, kick, u0, 0.0, HERTZ, UNDAMPED, CLOSED
+        )
+    return _sweep(u, v, a_prev, rest, k0, k, 0.0, 0.0, h, kick, u0, 0.0, HERTZ, UNDAMPED, NEAR_FREE)
 
 
 @njit(**NJIT)
@@ -253,7 +260,9 @@ def sweep_damped(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
     rest[FLOOR, k] is the least force increment of contact k: minus its rest force when
     attractive forces are clipped (total force >= 0), -inf for the unclipped law.
     """
-    return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, series)
+    if series == CLOSED:
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, CLOSED)
+    return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_FREE)
 
 
 @njit(**NJIT, inline="always")
