@@ -53,8 +53,11 @@ def _run_engines(scene, engines, workdir, progress=True):
         rows.append(row)
         if traj is not None:
             trajectories[name] = (traj, row["dt"])
+        estimate = row.get("error_estimate", float("nan"))
         say(f"{name:>7}: {row['status']:6} R^-1 = {row['reciprocal_response']:.10g}"
-            f"  spread = {row['response_spread']:.2g}  {row['wall_time_s']:.3g} s"
+            f"  spread = {row['response_spread']:.2g}"
+            + (f"  error ~ {estimate:.2g}" if estimate == estimate else "")
+            + f"  {row['wall_time_s']:.3g} s"
             + (f"  ({row['message']})" if row["message"] else ""))  # fmt: skip
     return rows, trajectories
 
