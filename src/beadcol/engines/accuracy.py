@@ -5,7 +5,7 @@ converged value of its model at its window (dt -> 0), as ``error_step`` plus
 ``error_window``, and ``error_method``, how they were estimated:
 
 - ``error_step``: Richardson's estimate from the native twin of the row's scheme (the same
-  truncation error to round-off, ``TWINS``) run at dt and 2 dt,
+  truncation error to round-off, ``native.TWINS``) run at dt and 2 dt,
   SAFETY |R(dt) - R(2 dt)| / ((2^p - 1) R(dt)), p the scheme's known order (``order``);
 - ``error_window``: the spread of R^-1 between the two halves of the measured window over
   R^-1, which a transient that has not died out makes large.
@@ -31,14 +31,6 @@ START_FRACTION = 0.4  # a tolerance run's first step, of the stability bound (2 
 MAX_STEPS = 12  # step changes at most
 MARGIN = 0.9  # the predicted step's margin below the step that would just meet the tolerance
 MAX_DOUBLINGS = 3
-# The native twin (``solver.SCHEMES``) of each scheme a time-domain engine runs.
-TWINS = {
-    "velocity-verlet-lammps": "exact",
-    "velocity-verlet-lammps+secant-drive": "secant",
-    "velocity-verlet-lammps+euler-drive": "euler",
-    "symplectic-euler+wall-ahead": "ahead",
-    "velocity-verlet+predictor": "predictor",
-}
 COLUMNS = ("tolerance", "error_estimate", "error_step", "error_window", "error_method")
 
 

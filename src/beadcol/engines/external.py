@@ -22,6 +22,7 @@ import numpy as np
 
 from beadcol.engines import accuracy
 from beadcol.engines.base import Engine, Outcome, Row
+from beadcol.engines.native import TWINS
 from beadcol.model.response import response_from_samples
 from beadcol.scene import Scene
 
@@ -204,7 +205,7 @@ class ExternalCode(Engine):
         if why:
             return failed(why)
         plan = None
-        twin = accuracy.TWINS.get(row["scheme"])
+        twin = TWINS.get(row["scheme"])
         if scene.run.response and twin is not None:  # the step and its error, by the twin
             plan = accuracy.plan(scene, twin)
             scene = plan.scene

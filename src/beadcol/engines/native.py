@@ -108,6 +108,11 @@ class NativePredictor(NativeEngine):
     motion = "predictor"
 
 
+# The native twin of each scheme a time-domain engine runs: scheme -> ``solver.SCHEMES`` name
+# (the error estimate of an external code's row comes from its twin, ``accuracy.plan``).
+NATIVE = (NativeEngine, NativeSecant, NativeEuler, NativeAhead, NativePredictor)
+TWINS = {cls.scheme: cls.motion for cls in NATIVE}
+
 # the schedule of a scene, computed once: short runs are repeated many times
 _schedule = lru_cache(maxsize=64)(schedule)
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import copy
 import math
+import shutil
 import time
 from pathlib import Path
 
@@ -84,8 +85,6 @@ def run_estimates(out_dir: str | Path, quick: bool = False) -> dict[str, pd.Data
         campaign = _campaign(spec[which], every)
         folder = out / f"{NAME}_{campaign.name}"
         if folder.exists():  # a fresh sweep: the wall time is the study's point
-            import shutil
-
             shutil.rmtree(folder)
         start = time.perf_counter()
         rows[which] = sweep(campaign, folder, spec["workers"], progress=False)
