@@ -89,6 +89,51 @@ def test_the_predictor_at_a_tolerance_of_1e_6(small, small_converged):
     assert measured < 1e-6
 
 
+def _ladder(scene, steps):
+    """The predictor's R^-1 at dt_auto's multiple-of-16 step over each of ``steps``."""
+    col, drv = scene.column, scene.drive
+    per_period = 16 * math.ceil(time_step(col, drv, Run())[2] / 16)
+    out = []
+    for s in steps:
+        run = dataclasses.replace(scene.run, dt=drv.period * s / per_period, tolerance=None)
+        out.append((run.dt, simulate(col, drv, run, motion="predictor").reciprocal_response))
+    return out
+
+
+def converged3(scene) -> float:
+    """Two Richardson levels (p = 2, then 3) of the predictor at dt_auto / 4, / 8, / 16."""
+    (_, r1), (_, r2), (_, r3) = _ladder(scene, (1 / 4, 1 / 8, 1 / 16))
+    e1, e2 = r2 + (r2 - r1) / 3, r3 + (r3 - r2) / 3
+    return e2 + (e2 - e1) / 7
+
+
+def test_richardson_meets_1e_6_at_the_automatic_step(small, small_converged):
+    """native-richardson at dt_auto (rounded down to 8 steps per period): 5.2e-9 from the
+    converged value where the predictor is 2.3e-6 away; estimate 7.9e-9 (1.5 x measured)."""
+    row, _ = run_engine("native-richardson", small)
+    auto = time_step(small.column, small.drive, small.run)[0]
+    assert 0.98 * auto < row["dt"] <= auto
+    assert row["scheme"] == "velocity-verlet+predictor+richardson"
+    assert "extrapolation" in row["error_method"]
+    measured = abs(row["reciprocal_response"] / converged3(small) - 1)
+    assert abs(row["reciprocal_response"] / small_converged - 1) < 1e-6
+    assert measured < 2e-8
+    assert measured <= row["error_estimate"] <= 3 * measured
+
+
+def test_richardson_is_third_order_with_damping(small):
+    """The extrapolated R^-1 at 2 h, h, h / 2 (h about dt_auto): errors 4.0e-8, 5.0e-9,
+    6.3e-10, order 3.0 (the reference two levels further, at dt_auto / 16)."""
+    ref = converged3(small)
+    errors = []
+    for dt, _ in _ladder(small, (2, 1, 0.5)):
+        row, _ = run_engine("native-richardson", _scene(SMALL, dt=dt))
+        assert row["dt"] == dt
+        errors.append(abs(row["reciprocal_response"] / ref - 1))
+    for big, fine in zip(errors, errors[1:], strict=False):
+        assert math.log2(big / fine) == pytest.approx(3, abs=0.15)
+
+
 @pytest.mark.parametrize("engine", ["native", "native-predictor", "lammps"])
 def test_every_time_domain_row_carries_an_honest_estimate(engine, tmp_path):
     """At the automatic step: the estimate bounds the measured error and is within a factor

@@ -13,7 +13,8 @@ def tables(tmp_path_factory):
 def test_velocity_verlet_is_second_order_undamped_on_both_engines(tables):
     orders = tables["precision_orders"]
     undamped = orders[orders.scene.str.contains("undamped")]
-    assert set(undamped.method) == {"native", "lammps", "native-predictor"}
+    assert set(undamped.method) == {"native", "lammps", "native-predictor", "native-richardson"}
+    undamped = undamped[undamped.method != "native-richardson"]
     assert undamped.order.between(1.9, 2.4).all(), undamped
 
 
@@ -21,7 +22,8 @@ def test_damping_from_half_step_velocities_is_first_order(tables):
     """LAMMPS' order of operations lags the damping velocity by half a step: the error of a
     damped scene falls towards first order (1.6, 1.25, 1.16 as dt doubles), on both engines."""
     orders = tables["precision_orders"]
-    damped = orders[orders.scene.str.contains("b = 0.03") & (orders.method != "native-predictor")]
+    lammps_order = ~orders.method.isin(["native-predictor", "native-richardson"])
+    damped = orders[orders.scene.str.contains("b = 0.03") & lammps_order]
     assert damped.order.between(1.0, 1.7).all(), damped
     largest = damped[damped.method == "native"].sort_values("dt_large").order.iloc[-1]
     assert largest < 1.3
@@ -39,6 +41,18 @@ def test_the_predictor_is_second_order_with_damping(tables):
     native = damped[damped.method == "native"].set_index("dt_small").error_small
     for row in predictor.itertuples():
         assert row.error_small < native[row.dt_small] / 5
+
+
+def test_richardson_is_third_order_damped_and_fourth_undamped(tables):
+    """native-richardson, the predictor extrapolated from dt and 2 dt: orders 3.17 and 3.01
+    on the damped scene, 4.09 and 4.01 undamped (velocity Verlet's error is even in dt)."""
+    orders = tables["precision_orders"]
+    richardson = orders[orders.method == "native-richardson"]
+    damped = richardson[richardson.scene.str.contains("b = 0.03")]
+    undamped = richardson[richardson.scene.str.contains("undamped")]
+    assert len(damped) == len(undamped) == 2
+    assert damped.order.between(2.8, 3.4).all(), damped
+    assert undamped.order.between(3.7, 4.4).all(), undamped
 
 
 def test_lammps_has_the_native_error_at_the_same_setting(tables):

@@ -28,6 +28,7 @@ class NativeEngine(Engine):
     description = "beadcol's numba solver of the discrete column"
     scheme = "velocity-verlet-lammps"
     motion = "exact"  # the scheme variant (``solver.SCHEMES``)
+    extrapolate = False  # report Richardson's extrapolation of dt and 2 dt (``accuracy``)
 
     @classmethod
     def version(cls) -> str:
@@ -45,13 +46,16 @@ class NativeEngine(Engine):
         row = self.row(scene)
         plan = None
         if scene.run.response:
-            plan = accuracy.plan(scene, self.motion, progress)
+            plan = accuracy.plan(scene, self.motion, progress, self.extrapolate)
             res = plan.twin
         else:
             res = simulate(scene.column, scene.drive, scene.run, progress, self.motion)
         row.update({key: getattr(res, key) for key in MEASURED})
         row["engine_version"] = self.version()
         if plan is not None and res.status == "ok":
+            row["wall_time_s"] = plan.seconds
+            if plan.value is not None:
+                row["reciprocal_response"], row["response_phase"] = plan.value
             accuracy.error_columns(row, plan)
         return Outcome(row, res.trajectory)
 
@@ -106,6 +110,20 @@ class NativePredictor(NativeEngine):
     description = "native, second order with damping: damping velocities predicted to t_n"
     scheme = "velocity-verlet+predictor"
     motion = "predictor"
+
+
+class NativeRichardson(NativePredictor):
+    """The predictor's R^-1 and phase extrapolated from dt and 2 dt (Richardson, p = 2).
+
+    Third order with damping, fourth without; the error estimate takes a third run at 4 dt,
+    and 4 dt stays within the stability bound. The trajectory and the separation are the
+    predictor's at dt; ``wall_time_s`` is the runs at dt and 2 dt.
+    """
+
+    name = "native-richardson"
+    description = "native-predictor extrapolated to dt -> 0 from dt and 2 dt (Richardson)"
+    scheme = "velocity-verlet+predictor+richardson"
+    extrapolate = True
 
 
 # The native twin of each scheme a time-domain engine runs: scheme -> ``solver.SCHEMES`` name

@@ -18,6 +18,7 @@ BUILTIN = {
     "native-euler": "beadcol.engines.native:NativeEuler",
     "native-ahead": "beadcol.engines.native:NativeAhead",
     "native-predictor": "beadcol.engines.native:NativePredictor",
+    "native-richardson": "beadcol.engines.native:NativeRichardson",
     "lammps": "beadcol.engines.lammps:LammpsEngine",
     "kratos": "beadcol.engines.kratos:KratosEngine",
     "liggghts": "beadcol.engines.liggghts:LiggghtsEngine",
