@@ -408,3 +408,27 @@ def test_sweeps_leave_the_series_far_from_rest():
             assert max(counts) > 0
     rest = kernels.rest_table(np.zeros(3), 1.0, 1.0, 0.0, 0.0, "hertz", None, False)
     assert kernels.far_contacts(np.zeros(4), rest) == 2  # contacts 1, 2 without load: far
+
+
+def test_a_fresh_process_does_not_count_loading_the_kernels():
+    """numba's one-off loading of the compiled kernels (~0.15 s, installing its typing
+    registries) is left out of a row's wall_time_s, as loading LAMMPS' library is."""
+    import subprocess
+    import sys
+
+    code = (
+        "import time\n"
+        "from beadcol.engines import scene_from_dict\n"
+        "from beadcol.model.solver import simulate\n"
+        "sc = scene_from_dict({'column': {'n_beads': 8, 'length': 0.04, 'kappa': 1e7,\n"
+        "    'b': 0.05, 'density': 2500.0},\n"
+        "    'drive': {'kind': 'bead', 'Omega': 1.0, 'Gamma': 0.01},\n"
+        "    'run': {'transient_periods': 2}})\n"
+        "start = time.perf_counter()\n"
+        "res = simulate(sc.column, sc.drive, sc.run)\n"
+        "print(res.status, res.wall_time_s, time.perf_counter() - start)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    status, counted, total = out.stdout.split()
+    assert status == "ok"
+    assert float(counted) < 0.02 < 0.08 < float(total) - float(counted)

@@ -239,10 +239,16 @@ def simulate(column: Column, drive: Drive, run: Run, progress: bool = False,
     """
     start = time.perf_counter()
     dt, bound, _, n_trans, n_end = schedule(column, drive, run)
+    # not timed: the state's set-up and an advance of no step, where numba loads the compiled
+    # kernels (the first in a process installs numba's typing registries: ~0.15 s, once)
+    loading = time.perf_counter()
     state = ColumnState(column, drive, dt, motion)
     acc, win, sep = new_accumulator(), np.zeros(4), np.array([-1.0])
     traj = np.empty(n_end + 1) if run.trajectory else None
     window = (n_trans, n_end, run.window == "hann") if run.response else (0, 0, True)
+    sep0 = n_trans if run.separation else -1
+    state.advance(0, window=window, acc=acc, win=win, sep0=sep0, separation=sep, trajectory=traj)
+    start += time.perf_counter() - loading
     chunk = max(1, CHUNK_BEAD_STEPS // (column.n_beads + 1))
     bar = None
     if progress and (n_end + 1) * column.n_beads > 20 * CHUNK_BEAD_STEPS:
@@ -254,9 +260,8 @@ def simulate(column: Column, drive: Drive, run: Run, progress: bool = False,
         while state.step < n_end + 1:
             todo = min(chunk, n_end + 1 - state.step)
             status, n = state.advance(
-                todo, window=window, acc=acc, win=win,
-                sep0=n_trans if run.separation else -1, separation=sep, trajectory=traj,
-            )  # fmt: skip
+                todo, window=window, acc=acc, win=win, sep0=sep0, separation=sep, trajectory=traj
+            )
             if bar is not None:
                 bar.update(todo)
             if status != kernels.OK:
