@@ -17,7 +17,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import literally, njit
+from numba import literally, njit, types
+from numba.extending import overload
 
 from .config import NJIT
 from .response import accumulate, window_start
@@ -265,72 +266,63 @@ def sweep_damped(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
     return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_FREE)
 
 
-@njit(**NJIT, inline="always")
 def _sweep_law(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
-    """Dispatch to the sweep of the law code (ELASTIC * 4 + DAMPING) and series, specialised.
+    """Sweep under a law code (ELASTIC * 4 + DAMPING, a literal) in mode series (numba only).
 
+    Typed per law (``_sweep_law_typed``): a kernel compiles the sweeps of its law alone.
     Hooke sweeps take the closed form (it has no square root); without damping there is
-    nothing to predict.
+    nothing to predict, nor a floor to the series.
     """
-    if law == HERTZ * 4 + SQRT:
+    raise NotImplementedError("numba only")
+
+
+@overload(_sweep_law, inline="always", jit_options={"fastmath": NJIT["fastmath"]})
+def _sweep_law_typed(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
+    if not isinstance(law, types.IntegerLiteral):
+        return None
+    elastic, damping = divmod(law.literal_value, 4)
+    if elastic == HOOKE and damping == UNDAMPED:
+
+        def only_closed(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, UNDAMPED,
+                          CLOSED)  # fmt: skip
+
+        return only_closed
+    if elastic == HOOKE:
+
+        def closed(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
+            if series == PREDICTED:
+                return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE,
+                              damping, PREDICTED)  # fmt: skip
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, damping,
+                          CLOSED)  # fmt: skip
+
+        return closed
+    if damping == UNDAMPED:
+
+        def elastic_only(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
+            if series == NEAR_CLIPPED or series == NEAR_FREE:
+                return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ,
+                              UNDAMPED, NEAR_FREE)  # fmt: skip
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED,
+                          CLOSED)  # fmt: skip
+
+        return elastic_only
+
+    def every_mode(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
         if series == NEAR_CLIPPED:
-            return _sweep(
-                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_CLIPPED
-            )
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, damping,
+                          NEAR_CLIPPED)  # fmt: skip
         if series == NEAR_FREE:
-            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_FREE)
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, damping,
+                          NEAR_FREE)  # fmt: skip
         if series == PREDICTED:
-            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, PREDICTED)
-        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, CLOSED)
-    if law == HERTZ * 4 + UNDAMPED:
-        if series == NEAR_CLIPPED or series == NEAR_FREE:  # no floor
-            return _sweep(
-                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED, NEAR_FREE
-            )
-        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED, CLOSED)
-    if law == HERTZ * 4 + QUARTER:
-        if series == NEAR_CLIPPED:
-            return _sweep(
-                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, NEAR_CLIPPED
-            )
-        if series == NEAR_FREE:
-            return _sweep(
-                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, NEAR_FREE
-            )
-        if series == PREDICTED:
-            return _sweep(
-                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, PREDICTED
-            )
-        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, QUARTER, CLOSED)
-    if law == HERTZ * 4 + DASHPOT:
-        if series == NEAR_CLIPPED:
-            return _sweep(
-                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, NEAR_CLIPPED
-            )
-        if series == NEAR_FREE:
-            return _sweep(
-                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, NEAR_FREE
-            )
-        if series == PREDICTED:
-            return _sweep(
-                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, PREDICTED
-            )
-        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, DASHPOT, CLOSED)
-    if law == HOOKE * 4 + SQRT:
-        if series == PREDICTED:
-            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, SQRT, PREDICTED)
-        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, SQRT, CLOSED)
-    if law == HOOKE * 4 + UNDAMPED:
-        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, UNDAMPED, CLOSED)
-    if law == HOOKE * 4 + QUARTER:
-        if series == PREDICTED:
-            return _sweep(
-                u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, QUARTER, PREDICTED
-            )
-        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, QUARTER, CLOSED)
-    if series == PREDICTED:
-        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, DASHPOT, PREDICTED)
-    return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, DASHPOT, CLOSED)
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, damping,
+                          PREDICTED)  # fmt: skip
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, damping,
+                      CLOSED)  # fmt: skip
+
+    return every_mode
 
 
 def rest_table(xi_rest, k0, k, d0, d, elastic, damping_exponent, clip):
@@ -423,7 +415,7 @@ def driver_state(motion, n, h, amplitude, omega, phase, t_ramp, driver):
 
 
 @njit(**NJIT)
-def advance(
+def _advance(
     u, v, a_prev, rest, k0, k, d0, d, law, h,
     n_begin, n_end, first, motion, predict, driver,
     amplitude, omega, phase, t_ramp,
@@ -440,6 +432,7 @@ def advance(
     (``rest_table``). A sweep takes the near-rest series when no contact is far at t_n;
     predict: every sweep predicts the velocities in the damping (a_prev, ``_sweep``).
     """
+    literally(law)  # compiled per law (``advance``): its sweeps alone
     top = u.size - 1
     n_win = n_win1 - n_win0
     far = far_contacts(u, rest)
@@ -469,3 +462,37 @@ def advance(
             if status != OK:
                 return status, n
     return health(u, v, rest[XI], u0, xi_limit, v_limit), n_end
+
+
+def _advance_of(law: int):
+    """Return ``_advance`` of one law code as a kernel of its own (cached per law)."""
+
+    @njit(**NJIT)
+    def advance_law(
+        u, v, a_prev, rest, k0, k, d0, d, h,
+        n_begin, n_end, first, motion, predict, driver,
+        amplitude, omega, phase, t_ramp,
+        measure_response, n_win0, n_win1, hann, acc, win,
+        measure_separation, n_sep0, separation,
+        trajectory, check_every, xi_limit, v_limit,
+    ):  # fmt: skip
+        return _advance(
+            u, v, a_prev, rest, k0, k, d0, d, law, h,
+            n_begin, n_end, first, motion, predict, driver,
+            amplitude, omega, phase, t_ramp,
+            measure_response, n_win0, n_win1, hann, acc, win,
+            measure_separation, n_sep0, separation,
+            trajectory, check_every, xi_limit, v_limit,
+        )  # fmt: skip
+
+    return advance_law
+
+
+# one kernel per law code: a law's first run compiles its sweeps alone, and a call from
+# Python dispatches on ordinary types (a literal argument would be resolved at every call)
+ADVANCE = {(e * 4 + q): _advance_of(e * 4 + q) for e in (HERTZ, HOOKE) for q in range(4)}
+
+
+def advance(u, v, a_prev, rest, k0, k, d0, d, law, h, *run):
+    """``_advance`` (the sweeps n_begin..n_end-1) through the kernel of its law code."""
+    return ADVANCE[law](u, v, a_prev, rest, k0, k, d0, d, h, *run)
