@@ -150,17 +150,24 @@ def test_every_time_domain_row_carries_an_honest_estimate(engine, tmp_path):
     assert measured <= row["error_estimate"] <= 3 * measured
 
 
-def test_a_tolerance_run_chooses_a_larger_step_and_meets_it():
-    """run.tolerance = 1e-4 on a damped column: four times dt_auto (measured error 3.5e-5,
-    estimate 5.4e-5), the step error at most the tolerance."""
+@pytest.mark.parametrize("engine", ["native", "native-predictor"])
+def test_a_tolerance_run_chooses_its_step_and_length_and_meets_it(engine):
+    """run.tolerance = 1e-4 on a damped column: four times dt_auto and an eighth of the
+    scene's run (3.75 periods of transient, a window of 4), against the scene's full run at
+    dt -> 0: native 8.9e-6 (estimate 1.1e-5: its step error 3.6e-5 and the length's -2.6e-5
+    add), native-predictor 2.6e-5 (estimate 5.2e-5)."""
     auto = _scene(PAPER_30)
     scene = _scene(PAPER_30, tolerance=1e-4)
-    row, _ = run_engine("native", scene)
+    row, _ = run_engine(engine, scene)
     assert row["tolerance"] == 1e-4
     assert row["dt"] > 3 * time_step(auto.column, auto.drive, auto.run)[0]
     assert row["error_step"] <= 1e-4
+    assert row["error_window"] <= 1e-4
+    assert "run: 0.125 x the scene's ramp, transient and window" in row["error_method"]
+    assert row["steps"] * row["dt"] < 8 * auto.drive.period  # the scene's: 50 periods
     measured = abs(row["reciprocal_response"] / converged(auto) - 1)
     assert measured <= row["error_estimate"] <= 3 * measured
+    assert row["error_estimate"] <= row["error_step"] + row["error_window"]
 
 
 def test_frequency_domain_rows_carry_no_step_estimate():

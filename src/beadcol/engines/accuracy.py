@@ -8,13 +8,23 @@ converged value of its model at its window (dt -> 0), as ``error_step`` plus
   truncation error to round-off, ``native.TWINS``) run at dt and 2 dt,
   SAFETY |R(dt) - R(2 dt)| / ((2^p - 1) R(dt)), p the scheme's known order (``order``);
 - ``error_window``: the spread of R^-1 between the two halves of the measured window over
-  R^-1, which a transient that has not died out makes large.
+  R^-1, which a transient that has not died out makes large; for a run a tolerance
+  shortened, SAFETY |d_length| from the twin's run twice as long, d_length =
+  (R(s) - R(2 s)) / R(s) at the row's dt less the step error of the one plus the other's.
 
-With ``run.tolerance`` (relative, on R^-1) the step is chosen instead of given: from
-``START_FRACTION`` of the stability bound, shrunk to what the order predicts (times
-``MARGIN``) until ``error_step`` is at most the tolerance, and the transient is doubled (at
-most ``MAX_DOUBLINGS`` times) while ``error_window`` exceeds it. ``plan`` does both for any
-engine.
+``error_estimate`` is their sum; for a shortened run, whose two estimates are signed and
+add as the errors do, SAFETY max(|d_step + d_length|, GUARD (|d_step| + |d_length|)): at
+most the sum, and not below a tenth of it where the two cancel.
+
+With ``run.tolerance`` (relative, on R^-1) the step and the run's length are chosen
+instead of given. The step: from ``START_FRACTION`` of the stability bound, shrunk to what
+the order predicts (times ``MARGIN``) until ``error_step`` is at most the tolerance. The
+length: the scene's ramp, transient and window are tried at ``SCALES`` of theirs, from an
+eighth on (the window ``MIN_WINDOW`` periods at least); a shortened run is taken when it
+differs from the twin's run twice as long by at most the tolerance (``error_window``); at
+the scene's length and beyond, when its half-window spread is within the tolerance, the
+transient doubled (at most 3 times) while it is not.
+``plan`` does both for any engine.
 
 ``plan(..., extrapolate=True)`` (engine ``native-richardson``) reports Richardson's
 extrapolation E(h) = R(h) + (R(h) - R(2 h)) / (2^p - 1) instead of R(h), of order q = p + 1
@@ -37,20 +47,27 @@ SAFETY = 1.5  # the reported step error over Richardson's asymptotic estimate
 START_FRACTION = 0.4  # a tolerance run's first step, of the stability bound (2 dt at 0.8)
 MAX_STEPS = 12  # step changes at most
 MARGIN = 0.9  # the predicted step's margin below the step that would just meet the tolerance
-MAX_DOUBLINGS = 3
+# a tolerance run's lengths, of the scene's: shortened (ramp, transient, window), then the
+# transient doubled
+SCALES = (1 / 8, 1 / 4, 1 / 2, 1, 2, 4, 8)
+MIN_WINDOW = 4  # periods: the shortest window of a shortened run
+SPREAD = "window: half-window spread"
+GUARD = 0.1  # of the two signed errors' magnitudes: the least estimate where they cancel
 COLUMNS = ("tolerance", "error_estimate", "error_step", "error_window", "error_method")
 
 
 class Plan(NamedTuple):
     """A scene's run settings and the native twin's runs that estimate its error."""
 
-    scene: Scene  # with run.dt (and, under a tolerance, run.transient_periods) set
+    scene: Scene  # with run.dt set (and under a tolerance its length: ``_scaled``)
     twin: Result  # the twin at scene.run.dt: a native row's own result
-    error_step: float  # relative
+    delta: float  # the step's signed relative error of R^-1 (``_step_delta``)
     order: int
     method: str
     value: tuple[float, float] | None = None  # extrapolated (R^-1, phase rad), if asked
     seconds: float = 0.0  # wall time of the runs the value takes (s): dt, and 2 dt if extrapolated
+    window: float | None = None  # a shortened run's signed relative error; None: the spread
+    length: str = SPREAD  # how the run length's error was estimated
 
 
 def order(scene: Scene, motion: str) -> int:
@@ -65,12 +82,12 @@ def _with_run(scene: Scene, **changes) -> Scene:
     return dataclasses.replace(scene, run=dataclasses.replace(scene.run, **changes))
 
 
-def _step_error(fine: Result, coarse: Result, p: int) -> float:
-    """SAFETY |R(dt) - R(2 dt)| / ((2^p - 1) R(dt)); inf when either run failed."""
+def _step_delta(fine: Result, coarse: Result, p: int) -> float:
+    """(R(2 dt) - R(dt)) / ((2^p - 1) R(dt)): R(dt)'s signed relative error; inf on failure."""
     if fine.status != "ok" or coarse.status != "ok":
         return math.inf
     r, r2 = fine.reciprocal_response, coarse.reciprocal_response
-    return SAFETY * abs(r - r2) / ((2**p - 1) * abs(r))
+    return (r2 - r) / ((2**p - 1) * r)
 
 
 def _even_step(period: float, dt: float, multiple: int = 4) -> float:
@@ -85,95 +102,147 @@ def _extrapolated(fine: Result, coarse: Result, p: int) -> tuple[float, float]:
     return r + (r - r2) / (2**p - 1), phase + (phase - phase2) / (2**p - 1)
 
 
-def _extrapolation_error(runs: tuple[Result, Result, Result], p: int, q: int) -> float:
-    """SAFETY |E(h) - E(2 h)| / ((2^q - 1) E(h)) from runs at h, 2 h, 4 h; inf if one failed."""
+def _extrapolation_delta(runs: tuple[Result, Result, Result], p: int, q: int) -> float:
+    """(E(2 h) - E(h)) / ((2^q - 1) E(h)) from runs at h, 2 h, 4 h: E(h)'s signed error."""
     if any(r.status != "ok" for r in runs):
         return math.inf
     e, e2 = _extrapolated(runs[0], runs[1], p)[0], _extrapolated(runs[1], runs[2], p)[0]
-    return SAFETY * abs(e - e2) / ((2**q - 1) * abs(e))
+    return (e2 - e) / ((2**q - 1) * e)
+
+
+def _scaled(scene: Scene, s: float) -> Scene:
+    """Return the scene at s times its run's length.
+
+    Below 1 the ramp, transient and window shrink (the window to ``MIN_WINDOW`` periods at
+    least); from 1 on the transient alone grows.
+    """
+    drv, run = scene.drive, scene.run
+    if s >= 1:
+        return _with_run(scene, transient_periods=run.transient_periods * s)
+    window = min(run.periods, max(run.periods * s, MIN_WINDOW))
+    drive = dataclasses.replace(drv, ramp_periods=drv.ramp_periods * s)
+    run = dataclasses.replace(run, transient_periods=run.transient_periods * s, periods=window)
+    return dataclasses.replace(scene, drive=drive, run=run)
 
 
 def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = False) -> Plan:
-    """Settle a scene's step (and transient) and estimate the step error with its twin.
+    """Settle a scene's step and run length and estimate their errors with its twin.
 
-    Without ``run.tolerance``: the scene's step (given or automatic), twin runs at dt and
-    2 dt (at dt / 2 and dt when 2 dt is above the stability bound); extrapolated, at dt, 2 dt
-    and 4 dt, the step halved until 4 dt is stable. With it: see the module.
+    Without ``run.tolerance``: the scene's step (given or automatic) and length, twin runs
+    at dt and 2 dt (at dt / 2 and dt when 2 dt is above the stability bound); extrapolated,
+    at dt, 2 dt and 4 dt, the step halved until 4 dt is stable. With it: see the module.
     """
-    col, drv, run = scene.column, scene.drive, scene.run
+    col, drv = scene.column, scene.drive
     p = order(scene, motion)
     q = p + 1 if extrapolate else p  # the value's order
     bound = stability_bound(col, drv)
     runs: dict[tuple[float, float], Result] = {}
 
-    def at(step: float, transient: float) -> Result:
-        key = (step, transient)
-        if key not in runs:
-            r = dataclasses.replace(run, dt=step, transient_periods=transient, tolerance=None)
+    def at(step: float, s: float) -> Result:
+        if (step, s) not in runs:
+            sc = _scaled(scene, s)
+            r = dataclasses.replace(sc.run, dt=step, tolerance=None)
             try:
-                runs[key] = simulate(col, drv, r, progress, motion)
+                runs[step, s] = simulate(col, sc.drive, r, progress, motion)
             except UnstableStep as err:
-                runs[key] = Result(status="failed", message=str(err))
-        return runs[key]
+                runs[step, s] = Result(status="failed", message=str(err))
+        return runs[step, s]
 
-    def estimate(dt: float, transient: float) -> tuple[float, str]:
-        fine, coarse = at(dt, transient), at(2 * dt, transient)
+    def estimate(dt: float, s: float) -> tuple[float, str]:  # R(dt)'s signed error, how
+        fine, coarse = at(dt, s), at(2 * dt, s)
         if extrapolate:
-            error = _extrapolation_error((fine, coarse, at(4 * dt, transient)), p, q)
-            return error, (
+            delta = _extrapolation_delta((fine, coarse, at(4 * dt, s)), p, q)
+            return delta, (
                 f"step: Richardson extrapolation p = {p} of native {motion} at dt, 2 dt "
                 f"(order {q}), its error from 4 dt"
             )
         if fine.status == "ok" and coarse.status != "ok":  # 2 dt unstable: dt / 2 and dt
-            error = _step_error(at(dt / 2, transient), fine, p) * 2**p
-            return error, f"step: Richardson p = {p}, native {motion} at dt/2, dt"
+            delta = _step_delta(at(dt / 2, s), fine, p) * 2**p
+            return delta, f"step: Richardson p = {p}, native {motion} at dt/2, dt"
         what = f"step: Richardson p = {p}, native {motion} at dt, 2 dt"
-        return _step_error(fine, coarse, p), what
+        return _step_delta(fine, coarse, p), what
 
-    transient = run.transient_periods
-    if run.tolerance is None:
-        dt = time_step(col, drv, run)[0]  # UnstableStep for a given dt above the bound
-        if extrapolate and run.dt is None:
+    s, window, length = 1.0, None, SPREAD  # window: R(s)'s signed error, None: the spread
+    if scene.run.tolerance is None:
+        dt = time_step(col, drv, scene.run)[0]  # UnstableStep for a given dt above the bound
+        if extrapolate and scene.run.dt is None:
             dt = _even_step(drv.period, dt, 8)  # 4 dt divides the period evenly too
         while extrapolate and 4 * dt > bound:
             dt /= 2
-        error, what = estimate(dt, transient)
+        delta, what = estimate(dt, s)
     else:
-        tol = run.tolerance
+        tol = scene.run.tolerance
         multiple = 8 if extrapolate else 4  # steps per period: 2 dt (4 dt) divides it too
         start = bound / 4 if extrapolate else START_FRACTION * bound
         dt = _even_step(drv.period, start, multiple)
-        for _ in range(MAX_DOUBLINGS + 1):
+        for k, s in enumerate(SCALES):
             for i in range(MAX_STEPS):
-                error, what = estimate(dt, transient)
+                delta, what = estimate(dt, s)
+                error = SAFETY * abs(delta)
                 if error <= tol or i == MAX_STEPS - 1:
                     break
                 if not math.isfinite(error):
                     dt /= 2
                 else:  # the step the order predicts, with a margin
                     dt = _even_step(drv.period, dt * MARGIN * (tol / error) ** (1 / q), multiple)
-            fine = at(dt, transient)
-            window = fine.response_spread / abs(fine.reciprocal_response)
-            if not window > tol or not run.response:
+            fine = at(dt, s)
+            if s < 1:  # against the run twice as long, both at dt -> 0
+                longer = SCALES[k + 1]
+                window = _length_delta(fine, at(dt, longer)) - delta + estimate(dt, longer)[0]
+                length = (f"run: {s:g} x the scene's ramp, transient and window, against "
+                          f"{SCALES[k + 1]:g} x")  # fmt: skip
+                if SAFETY * abs(window) <= tol:
+                    break
+                continue
+            window, length = None, SPREAD
+            if not fine.response_spread / abs(fine.reciprocal_response) > tol:
                 break
-            transient *= 2
-    fixed = _with_run(scene, dt=dt, transient_periods=transient)
-    fine = at(dt, transient)
+        if s > 1:
+            length = f"{SPREAD}, the scene's transient x {s:g}"
+    fixed = _with_run(_scaled(scene, s), dt=dt)
+    fine = at(dt, s)
+    parts = dict(window=window, length=length)
     if not extrapolate:
-        return Plan(fixed, fine, error, p, what, seconds=fine.wall_time_s)
-    coarse = at(2 * dt, transient)
+        return Plan(fixed, fine, delta, p, what, seconds=fine.wall_time_s, **parts)
+    coarse = at(2 * dt, s)
     if coarse.status != "ok":  # the value needs it: the row fails with its reason
-        return Plan(fixed, coarse, error, q, what)
+        return Plan(fixed, coarse, delta, q, what)
     value = _extrapolated(fine, coarse, p)
-    return Plan(fixed, fine, error, q, what, value, fine.wall_time_s + coarse.wall_time_s)
+    return Plan(fixed, fine, delta, q, what, value, fine.wall_time_s + coarse.wall_time_s,
+                **parts)  # fmt: skip
+
+
+def _length_delta(fine: Result, longer: Result) -> float:
+    """(R(s) - R(2 s)) / R(s) at one dt; inf on failure.
+
+    A shortened run's signed error at dt -> 0 is this, less its step error, plus the longer
+    run's: the step error of a short run's transient is its own.
+    """
+    if fine.status != "ok" or longer.status != "ok":
+        return math.inf
+    r = fine.reciprocal_response
+    return (r - longer.reciprocal_response) / r
 
 
 def error_columns(row: dict, plan: Plan) -> None:
-    """Fill a measured row's error columns from its plan and its own window spread."""
+    """Fill a measured row's error columns from its plan (and its own window spread).
+
+    ``error_step`` = SAFETY |step delta|; ``error_window`` = SAFETY |length delta| for a
+    shortened run, else the row's half-window spread over R^-1. ``error_estimate``: their
+    sum, or for a shortened run, whose two errors are signed and add,
+    SAFETY max(|step + length|, GUARD (|step| + |length|)).
+    """
     r, spread = row.get("reciprocal_response"), row.get("response_spread")
-    window = abs(spread / r) if r and math.isfinite(r) else math.nan
+    step = SAFETY * abs(plan.delta)
     row["tolerance"] = plan.scene.run.tolerance if plan.scene.run.tolerance else math.nan
-    row["error_step"] = plan.error_step
+    row["error_step"] = step
+    if plan.window is None:
+        window = abs(spread / r) if r and math.isfinite(r) else math.nan
+        estimate = step + window
+    else:
+        window = SAFETY * abs(plan.window)
+        both = abs(plan.delta) + abs(plan.window)
+        estimate = SAFETY * max(abs(plan.delta + plan.window), GUARD * both)
     row["error_window"] = window
-    row["error_estimate"] = plan.error_step + window
-    row["error_method"] = f"{plan.method}; window: half-window spread"
+    row["error_estimate"] = estimate
+    row["error_method"] = f"{plan.method}; {plan.length}"

@@ -4,7 +4,7 @@
 states ``run.tolerance`` and its baseline at the automatic step. It sweeps both (the same
 cases and workers, wall time of each) and compares every time-domain row of the first with
 its converged value: the Richardson limit (p = 2) of native-predictor at the study's
-``reference_factors`` x dt_auto, with the row's own transient and window. It writes into
+``reference_factors`` x dt_auto, over the scene's full run (``converged``). It writes into
 ``out_dir``:
 
 - ``estimates.csv``: per row, R^-1, dt (s), error_estimate and error_step (relative), the
@@ -54,15 +54,16 @@ def _value(scene: dict, key: str) -> str:
 def converged(scene: dict, row: dict, factors: list[float]) -> float:
     """Return the Richardson limit (p = 2) of native-predictor at factors x dt_auto.
 
-    The row's own window and transient (a tolerance run may have lengthened it: from the
-    row's steps and dt).
+    At the scene's own ramp, transient and window, or the row's transient where a tolerance
+    run lengthened it (from the row's steps and dt): a run the tolerance shortened is
+    compared with the scene's full run.
     """
     sc = scene_from_dict(copy.deepcopy(scene))
     col, drv = sc.column, sc.drive
     per_period = time_step(col, drv, Run())[2]
     spp = drv.period / row["dt"]
     n_win = 2 * max(1, round(sc.run.periods * spp / 2))
-    transient = (row["steps"] - n_win) / spp
+    transient = max(sc.run.transient_periods, (row["steps"] - n_win) / spp)
     values = []
     for f in factors:
         dt = drv.period / (2 * max(1, round(per_period / f / 2)))
