@@ -206,3 +206,19 @@ def test_agreement_of_two_schemes_uses_their_estimates():
     a["error_estimate"] = 4e-5
     assert pair_agreement(a, b)["passed"]
     assert tolerance({**a, "error_estimate": math.nan}, b)[:2] == (1e-3, 1e-3)
+
+
+def test_the_lengths_a_tolerance_run_tries():
+    """Shortened: ramp, transient and window together, the window 4 periods at least (or
+    the scene's if shorter); lengthened: the transient alone."""
+    from beadcol.engines.accuracy import _scaled
+
+    base = {**PAPER_30, "drive": {**PAPER_30["drive"], "ramp_periods": 16}}
+    scene = _scene(base, transient_periods=40, periods=20)
+    eighth = _scaled(scene, 1 / 8)
+    assert (eighth.drive.ramp_periods, eighth.run.transient_periods) == (2, 5)
+    assert eighth.run.periods == 4  # 20 / 8 = 2.5, at least 4
+    assert _scaled(_scene(base, periods=3), 1 / 8).run.periods == 3
+    twice = _scaled(scene, 2)
+    assert (twice.drive.ramp_periods, twice.run.transient_periods, twice.run.periods) == (
+        16, 80, 20)  # fmt: skip
