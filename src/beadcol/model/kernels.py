@@ -414,58 +414,11 @@ def driver_state(motion, n, h, amplitude, omega, phase, t_ramp, driver):
     return u0, v0, c, s
 
 
-@njit(**NJIT)
-def _advance(
-    u, v, a_prev, rest, k0, k, d0, d, law, h,
-    n_begin, n_end, first, motion, predict, driver,
-    amplitude, omega, phase, t_ramp,
-    measure_response, n_win0, n_win1, hann, acc, win,
-    measure_separation, n_sep0, separation,
-    trajectory, check_every, xi_limit, v_limit,
-):  # fmt: skip
-    """Run sweeps n_begin..n_end-1; return (status, step reached).
-
-    Samples the top bead at t_n before the sweep moves it: the response over steps
-    n_win0..n_win1, the first time the top contact is open at or after step n_sep0
-    (``separation[0]``, left as is when already set), and z(t_n) into trajectory[n] when
-    trajectory is not empty. acc and win carry the response over calls. rest: the rest table
-    (``rest_table``). A sweep takes the near-rest series when no contact is far at t_n;
-    predict: every sweep predicts the velocities in the damping (a_prev, ``_sweep``).
-    """
-    literally(law)  # compiled per law (``advance``): its sweeps alone
-    top = u.size - 1
-    n_win = n_win1 - n_win0
-    far = far_contacts(u, rest)
-    near = NEAR_CLIPPED if rest[FLOOR, 0] > -math.inf else NEAR_FREE
-    if predict:
-        far, near = True, PREDICTED
-    for n in range(n_begin, n_end):
-        t = n * h
-        if motion == EXACT:
-            u0, v0, c, s = drive_at(t, amplitude, omega, phase, t_ramp)
-        else:
-            u0, v0, c, s = driver_state(motion, n, h, amplitude, omega, phase, t_ramp, driver)
-        z = u[top]
-        if trajectory.size > 0:
-            trajectory[n] = z
-        if measure_response and n >= n_win0 and n <= n_win1:
-            if hann and n == n_win0:
-                window_start(win, 0, n_win)
-            accumulate(acc, win, n - n_win0, n_win, hann, z, c, s)
-        kick = 0.0 if (first and n == n_begin) else 0.5 * h
-        series = near if predict or not far else CLOSED
-        xi_top, far = _sweep_law(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series)
-        if measure_separation and n >= n_sep0 and xi_top <= 0.0 and separation[0] < 0.0:
-            separation[0] = t
-        if (n + 1) % check_every == 0:
-            status = health(u, v, rest[XI], u0, xi_limit, v_limit)
-            if status != OK:
-                return status, n
-    return health(u, v, rest[XI], u0, xi_limit, v_limit), n_end
-
-
 def _advance_of(law: int):
-    """Return ``_advance`` of one law code as a kernel of its own (cached per law)."""
+    """Return the step loop of one law code as a kernel of its own (cached per law).
+
+    The law code is a constant of the kernel: it compiles the sweeps of its law alone.
+    """
 
     @njit(**NJIT)
     def advance_law(
@@ -476,14 +429,44 @@ def _advance_of(law: int):
         measure_separation, n_sep0, separation,
         trajectory, check_every, xi_limit, v_limit,
     ):  # fmt: skip
-        return _advance(
-            u, v, a_prev, rest, k0, k, d0, d, law, h,
-            n_begin, n_end, first, motion, predict, driver,
-            amplitude, omega, phase, t_ramp,
-            measure_response, n_win0, n_win1, hann, acc, win,
-            measure_separation, n_sep0, separation,
-            trajectory, check_every, xi_limit, v_limit,
-        )  # fmt: skip
+        """Run sweeps n_begin..n_end-1; return (status, step reached).
+
+        Samples the top bead at t_n before the sweep moves it: the response over steps
+        n_win0..n_win1, the first time the top contact is open at or after step n_sep0
+        (``separation[0]``, left as is when already set), and z(t_n) into trajectory[n] when
+        trajectory is not empty. acc and win carry the response over calls. rest: the rest table
+        (``rest_table``). A sweep takes the near-rest series when no contact is far at t_n;
+        predict: every sweep predicts the velocities in the damping (a_prev, ``_sweep``).
+        """
+        top = u.size - 1
+        n_win = n_win1 - n_win0
+        far = far_contacts(u, rest)
+        near = NEAR_CLIPPED if rest[FLOOR, 0] > -math.inf else NEAR_FREE
+        if predict:
+            far, near = True, PREDICTED
+        for n in range(n_begin, n_end):
+            t = n * h
+            if motion == EXACT:
+                u0, v0, c, s = drive_at(t, amplitude, omega, phase, t_ramp)
+            else:
+                u0, v0, c, s = driver_state(motion, n, h, amplitude, omega, phase, t_ramp, driver)
+            z = u[top]
+            if trajectory.size > 0:
+                trajectory[n] = z
+            if measure_response and n >= n_win0 and n <= n_win1:
+                if hann and n == n_win0:
+                    window_start(win, 0, n_win)
+                accumulate(acc, win, n - n_win0, n_win, hann, z, c, s)
+            kick = 0.0 if (first and n == n_begin) else 0.5 * h
+            series = near if predict or not far else CLOSED
+            xi_top, far = _sweep_law(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series)
+            if measure_separation and n >= n_sep0 and xi_top <= 0.0 and separation[0] < 0.0:
+                separation[0] = t
+            if (n + 1) % check_every == 0:
+                status = health(u, v, rest[XI], u0, xi_limit, v_limit)
+                if status != OK:
+                    return status, n
+        return health(u, v, rest[XI], u0, xi_limit, v_limit), n_end
 
     return advance_law
 
@@ -494,5 +477,5 @@ ADVANCE = {(e * 4 + q): _advance_of(e * 4 + q) for e in (HERTZ, HOOKE) for q in 
 
 
 def advance(u, v, a_prev, rest, k0, k, d0, d, law, h, *run):
-    """``_advance`` (the sweeps n_begin..n_end-1) through the kernel of its law code."""
+    """Run the sweeps n_begin..n_end-1 in the kernel of the law code (``_advance_of``)."""
     return ADVANCE[law](u, v, a_prev, rest, k0, k, d0, d, h, *run)
