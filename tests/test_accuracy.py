@@ -134,6 +134,17 @@ def test_richardson_is_third_order_with_damping(small):
         assert math.log2(big / fine) == pytest.approx(3, abs=0.15)
 
 
+def test_richardson_at_a_tolerance_shortens_its_run(small):
+    """At run.tolerance = 1e-6 native-richardson takes half the scene's run: 5.6e-8 from the
+    full run's converged value, estimate 8.5e-8 (its length's error from extrapolated values
+    at both lengths)."""
+    row, _ = run_engine("native-richardson", _scene(SMALL, tolerance=1e-6))
+    assert "run: 0.5 x the scene's ramp, transient and window" in row["error_method"]
+    measured = abs(row["reciprocal_response"] / converged3(small) - 1)
+    assert measured < 1e-6
+    assert measured <= row["error_estimate"] <= 3 * measured
+
+
 @pytest.mark.parametrize("engine", ["native", "native-predictor", "lammps"])
 def test_every_time_domain_row_carries_an_honest_estimate(engine, tmp_path):
     """At the automatic step: the estimate bounds the measured error and is within a factor

@@ -148,6 +148,12 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
                 runs[step, s] = Result(status="failed", message=str(err))
         return runs[step, s]
 
+    def value(dt: float, s: float) -> float:  # the row's R^-1: R(dt), or extrapolated
+        fine, coarse = at(dt, s), at(2 * dt, s)
+        if not extrapolate or fine.status != "ok" or coarse.status != "ok":
+            return fine.reciprocal_response if fine.status == "ok" else math.inf
+        return _extrapolated(fine, coarse, p)[0]
+
     def estimate(dt: float, s: float) -> tuple[float, str]:  # R(dt)'s signed error, how
         fine, coarse = at(dt, s), at(2 * dt, s)
         if extrapolate:
@@ -186,9 +192,11 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
                 else:  # the step the order predicts, with a margin
                     dt = _even_step(drv.period, dt * MARGIN * (tol / error) ** (1 / q), multiple)
             fine = at(dt, s)
-            if s < 1:  # against the run twice as long, both at dt -> 0
+            if s < 1:  # against the run twice as long, both at dt -> 0 (their step errors
+                # differ: a short run's transient has its own)
                 longer = SCALES[k + 1]
-                window = _length_delta(fine, at(dt, longer)) - delta + estimate(dt, longer)[0]
+                short, full = value(dt, s), value(dt, longer)
+                window = (short - full) / short - delta + estimate(dt, longer)[0]
                 length = (f"run: {s:g} x the scene's ramp, transient and window, against "
                           f"{SCALES[k + 1]:g} x")  # fmt: skip
                 if SAFETY * abs(window) <= tol:
@@ -210,18 +218,6 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
     value = _extrapolated(fine, coarse, p)
     return Plan(fixed, fine, delta, q, what, value, fine.wall_time_s + coarse.wall_time_s,
                 **parts)  # fmt: skip
-
-
-def _length_delta(fine: Result, longer: Result) -> float:
-    """(R(s) - R(2 s)) / R(s) at one dt; inf on failure.
-
-    A shortened run's signed error at dt -> 0 is this, less its step error, plus the longer
-    run's: the step error of a short run's transient is its own.
-    """
-    if fine.status != "ok" or longer.status != "ok":
-        return math.inf
-    r = fine.reciprocal_response
-    return (r - longer.reciprocal_response) / r
 
 
 def error_columns(row: dict, plan: Plan) -> None:
