@@ -165,10 +165,10 @@ def ceilings(n_beads: int, steps: int, repeats: int = 3) -> dict:
     }
 
 
-def vector_census(dispatcher) -> dict[str, int]:
-    """Instruction counts in a dispatcher's compiled code (first signature): packed (zmm: 8
+def vector_census(dispatcher, signature) -> dict[str, int]:
+    """Instruction counts in a dispatcher's compiled code for one signature: packed (zmm: 8
     doubles, ymm: 4) and scalar sqrt, and all packed-double vs scalar-double arithmetic."""
-    asm = dispatcher.inspect_asm(dispatcher.signatures[0])
+    asm = dispatcher.inspect_asm(signature)
     patterns = {
         "vsqrtpd zmm": r"vsqrtpd\s+[^\n]*%zmm",
         "vsqrtpd ymm": r"vsqrtpd\s+[^\n]*%ymm",
@@ -177,16 +177,6 @@ def vector_census(dispatcher) -> dict[str, int]:
         "scalar sd ops": r"\bv(?:add|sub|mul|div|max|min)sd\b",
     }
     return {name: len(re.findall(pattern, asm)) for name, pattern in patterns.items()}
-
-
-def compile_sweeps() -> None:
-    """Compile the sweep and health kernels on their own (advance compiles them into itself)."""
-    u, v, xi = np.zeros(11), np.zeros(11), np.full(10, 1e-6)
-    rest = kernels.rest_table(xi, 1.0, 1.0, 0.1, 0.1, "hertz", 0.5, False)
-    a, near = np.zeros(11), kernels.NEAR_FREE
-    kernels.sweep_elastic(u, v, a, rest, 1.0, 1.0, 1e-3, 5e-4, 0.0, near)
-    kernels.sweep_damped(u, v, a, rest, 1.0, 1.0, 0.1, 0.1, 1e-3, 5e-4, 0.0, 0.0, near)
-    kernels.health(u, v, xi, 0.0, 1.0, 1.0)
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
@@ -237,12 +227,15 @@ def main(argv: list[str] | None = None) -> None:
                   f"{c['traffic_loop_gb_per_s']:>12.1f}")  # fmt: skip
         print(f"wrote {path}")
 
-    if args.asm:
-        compile_sweeps()
+    if args.asm:  # the kernels the timed runs compiled: each sweep (law, mode), each loop
         print()
-        for dispatcher in (kernels.sweep_elastic, kernels.sweep_damped, kernels.health,
-                           kernels.advance):  # fmt: skip
-            print(f"{dispatcher.__name__:>14}: {vector_census(dispatcher)}")
+        for sig in kernels._sweep.signatures:
+            elastic, damping, series = (t.literal_value for t in sig[-3:])
+            name = f"sweep {elastic} {damping} {series}"
+            print(f"{name:>22}: {vector_census(kernels._sweep, sig)}")
+        for law, dispatcher in kernels.ADVANCE.items():
+            for sig in dispatcher.signatures:
+                print(f"{f'advance law {law}':>22}: {vector_census(dispatcher, sig)}")
 
 
 if __name__ == "__main__":

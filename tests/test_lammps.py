@@ -178,53 +178,34 @@ def phase_steps_scene(steps, **kw):
     return shifted
 
 
-# (Omega, phase, whether a whole origin step gives the phase to fix move wiggle): a quarter
-# period of whole steps (716 and 896 steps per period at Omega = 1), a phase of 5 steps, half
-# steps (478 and 598 steps at Omega = 1.5), a phase of no whole step
-DRIVES = [(1.0, 0.0, True), (1.0, 5, True), (1.5, 0.0, False), (1.0, 1.0, False)]
+# (Omega, phase): a quarter period of whole steps (716 and 896 steps per period at Omega = 1),
+# a phase of 5 steps, half steps (478 and 598 steps at Omega = 1.5), a phase of no whole step
+DRIVES = [(1.0, 0.0), (1.0, 5), (1.5, 0.0), (1.0, 1.0)]
 
 
-@pytest.mark.parametrize("wiggle", [False, True])
-@pytest.mark.parametrize(("omega", "phase", "whole"), DRIVES)
+@pytest.mark.parametrize(("omega", "phase"), DRIVES)
 @pytest.mark.parametrize("pair_style", ["granular", "gran/hertz/history"])
 @pytest.mark.parametrize("b", [0.0, 0.03])
-def test_unramped_bead_drive_evaluates_no_formula(tmp_path, monkeypatch, wiggle, omega, phase,
-                                                  whole, pair_style, b):  # fmt: skip
-    """The driven bead follows an atom turned by fix move rotate, or (BEAD_WIGGLE) moves by
-    fix move wiggle where the origin step sets the phase: no formula of time is evaluated,
-    and LAMMPS = native."""
-    monkeypatch.setattr(decks, "BEAD_WIGGLE", wiggle)
+def test_unramped_bead_drive_evaluates_no_formula(tmp_path, omega, phase, pair_style, b):
+    """The driven bead follows an atom turned by fix move rotate at any phase: no formula of
+    time is evaluated, and LAMMPS = native."""
     kw = {"n_beads": 10, "b": b, "pair_style": pair_style, "Omega": omega}
     sc = phase_steps_scene(phase, **kw) if isinstance(phase, int) else scene(phase=phase, **kw)
-    dt, _, per_period = schedule(sc.column, sc.drive, sc.run)[:3]
     deck = decks.render(sc, tmp_path / "deck")
     text = deck.path.read_text()
     assert "variable        dz" not in text
     assert "variable        vz" not in text
     assert "time" not in "".join(ln for ln in text.splitlines() if ln.startswith("variable"))
-    origin = decks.bead_wiggle_origin(sc, dt)
-    assert (origin is not None) == whole
     data = deck.data_path.read_text().splitlines()
-    if wiggle and whole:
-        assert deck.drive == "wiggle"
-        assert f"reset_timestep  {origin}\n" in text
-        assert "fix             drive driven move wiggle NULL NULL" in text
-        assert "move rotate" not in text
-        assert data[2] == "11 atoms"
-        # A sin(w (n - origin) dt) = A cos(w n dt + phase)
-        left = (origin + (sc.drive.phase + math.pi / 2) / (sc.drive.omega * dt)) % per_period
-        assert min(left, per_period - left) < 1e-9
-    else:
-        assert deck.drive == "follow"
-        assert "fix             drive_phase phase move rotate" in text
-        assert "move wiggle" not in text
-        assert "set             atom" not in text  # the driven bead stays at A cos(phase)
-        z_start = 1e-4 * math.cos(sc.drive.phase)
-        assert f"variable        zdrive equal z[12]-({z_start!r})\n" in text
-        assert data[2] == "12 atoms"  # 11 beads and the phase atom
-        x, y, z = map(float, data[-1].split()[-3:])
-        assert y == 4 * sc.column.radius  # beyond the pair cutoff 2.2 R
-        assert (x, z) == (1e-4 * math.sin(sc.drive.phase), z_start)
+    assert deck.drive == "follow"
+    assert "fix             drive_phase phase move rotate" in text
+    assert "set             atom" not in text  # the driven bead stays at A cos(phase)
+    z_start = 1e-4 * math.cos(sc.drive.phase)
+    assert f"variable        zdrive equal z[12]-({z_start!r})\n" in text
+    assert data[2] == "12 atoms"  # 11 beads and the phase atom
+    x, y, z = map(float, data[-1].split()[-3:])
+    assert y == 4 * sc.column.radius  # beyond the pair cutoff 2.2 R
+    assert (x, z) == (1e-4 * math.sin(sc.drive.phase), z_start)
     assert ("velocity        driven set" in text) == (b > 0)
     agree(sc, tmp_path)
 
@@ -241,7 +222,6 @@ def test_ramped_bead_drive_keeps_its_formula(tmp_path):
     text = deck.path.read_text()
     assert deck.drive == "ramp"
     assert "fix             drive driven move variable NULL NULL v_dz NULL NULL v_vz" in text
-    assert "move wiggle" not in text
     assert "move rotate" not in text
 
 

@@ -7,6 +7,7 @@ error naming the file and the key, nothing written); 130 interrupted (Ctrl-C).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -56,7 +57,7 @@ def _run_engines(scene, engines, workdir, progress=True):
         estimate = row.get("error_estimate", float("nan"))
         say(f"{name:>7}: {row['status']:6} R^-1 = {row['reciprocal_response']:.10g}"
             f"  spread = {row['response_spread']:.2g}"
-            + (f"  error ~ {estimate:.2g}" if estimate == estimate else "")
+            + (f"  error ~ {estimate:.2g}" if math.isfinite(estimate) else "")
             + f"  {row['wall_time_s']:.3g} s"
             + (f"  ({row['message']})" if row["message"] else ""))  # fmt: skip
     return rows, trajectories

@@ -62,7 +62,6 @@ class Plan(NamedTuple):
     scene: Scene  # with run.dt set (and under a tolerance its length: ``_scaled``)
     twin: Result  # the twin at scene.run.dt: a native row's own result
     delta: float  # the step's signed relative error of R^-1 (``_step_delta``)
-    order: int
     method: str
     value: tuple[float, float] | None = None  # extrapolated (R^-1, phase rad), if asked
     seconds: float = 0.0  # wall time of the runs the value takes (s): dt, and 2 dt if extrapolated
@@ -211,13 +210,12 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
     fine = at(dt, s)
     parts = dict(window=window, length=length)
     if not extrapolate:
-        return Plan(fixed, fine, delta, p, what, seconds=fine.wall_time_s, **parts)
+        return Plan(fixed, fine, delta, what, seconds=fine.wall_time_s, **parts)
     coarse = at(2 * dt, s)
     if coarse.status != "ok":  # the value needs it: the row fails with its reason
-        return Plan(fixed, coarse, delta, q, what)
+        return Plan(fixed, coarse, delta, what)
     value = _extrapolated(fine, coarse, p)
-    return Plan(fixed, fine, delta, q, what, value, fine.wall_time_s + coarse.wall_time_s,
-                **parts)  # fmt: skip
+    return Plan(fixed, fine, delta, what, value, fine.wall_time_s + coarse.wall_time_s, **parts)
 
 
 def error_columns(row: dict, plan: Plan) -> None:

@@ -178,15 +178,23 @@ def _far(below, above, limit):
 
 @njit(**NJIT)
 def _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping, series):
-    """Advance every bead one step under the law (elastic, damping); see ``sweep_damped``.
+    """Advance every bead one step under the law (elastic, damping).
+
+    rest: the per-contact rest table (``rest_table``); rest[FLOOR, k] is the least force
+    increment of contact k: minus its rest force when attractive forces are clipped (total
+    force >= 0), -inf otherwise. k0, k, d0, d: stiffness and damping prefactors per mass of
+    contact 0 and of the others. Forces are increments over the rest state, whose contact
+    forces balance gravity exactly, so neither the rest forces nor gravity appear. kick is
+    the second half kick of the previous step (0 at the very first step); u0, v0: the
+    driver's displacement (m) and velocity (m/s).
 
     series (a literal at the call sites): CLOSED, every contact takes the closed form;
     PREDICTED, the closed form with the velocities in the damping predicted to t_n,
     v^{n-1/2} + dt/2 a^{n-1} (a_prev: the accelerations of the last sweep, m/s^2), which makes
     the damped scheme second order; else every contact 1..N-1 is near rest at t_n and takes
-    ``_near``. Returns the top contact's
-    overlap at t_n (m) and whether any of contacts 1..N-1 is far from rest at t_{n+1}: the
-    next sweep takes the series when none is.
+    ``_near``. Returns the top contact's overlap at t_n (m) and whether any of contacts
+    1..N-1 is far from rest at t_{n+1} (the next sweep takes the series when none is; always
+    False for PREDICTED, which checks nothing).
     """
     literally(elastic)  # compiled once per law and mode, each on its own (cached)
     literally(damping)
@@ -217,12 +225,14 @@ def _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping, 
         if series == PREDICTED:
             a_prev[j] = a
         now = _kick_drift(u, v, j, a, kick, h)
-        far |= _far(moved, now, rest[LIMIT, j - 1])  # contact j-1 at t_{n+1}
+        if series != PREDICTED:  # (a predicted sweep takes no series: nothing to check)
+            far |= _far(moved, now, rest[LIMIT, j - 1])  # contact j-1 at t_{n+1}
         f_below, moved = f, now
     if series == PREDICTED:
         a_prev[n] = f_below
     now = _kick_drift(u, v, n, f_below, kick, h)
-    far |= _far(moved, now, rest[LIMIT, n - 1])
+    if series != PREDICTED:
+        far |= _far(moved, now, rest[LIMIT, n - 1])
     return xi_top, far
 
 
@@ -235,37 +245,6 @@ def far_contacts(u, rest):
     return far
 
 
-@njit(**NJIT)
-def sweep_elastic(u, v, a_prev, rest, k0, k, h, kick, u0, series):
-    """Advance every bead one step under the undamped Hertz law.
-
-    rest: the per-contact rest table (``rest_table``); series: CLOSED, NEAR_CLIPPED or NEAR_FREE.
-    k0, k: Hertz prefactors per mass (m^-0.5 s^-2) of contact 0 and of the others.
-    Forces are increments over the rest state, whose contact forces balance gravity exactly,
-    so neither the rest forces nor gravity appear. kick is the second half kick of the
-    previous step (0 at the very first step). Returns the top contact's overlap at t_n (m)
-    and how many of contacts 1..N-1 are far from rest at t_{n+1}.
-    """
-    if series == CLOSED:
-        return _sweep(
-            u, v, a_prev, rest, k0, k, 0.0, 0.0, h, kick, u0, 0.0, HERTZ, UNDAMPED, CLOSED
-        )
-    return _sweep(u, v, a_prev, rest, k0, k, 0.0, 0.0, h, kick, u0, 0.0, HERTZ, UNDAMPED, NEAR_FREE)
-
-
-@njit(**NJIT)
-def sweep_damped(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
-    """Advance every bead one step under the viscoelastic Hertz law.
-
-    d0, d: damping prefactors per mass (m^-0.5 s^-1).
-    rest[FLOOR, k] is the least force increment of contact k: minus its rest force when
-    attractive forces are clipped (total force >= 0), -inf for the unclipped law.
-    """
-    if series == CLOSED:
-        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, CLOSED)
-    return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, SQRT, NEAR_FREE)
-
-
 def _sweep_law(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
     """Sweep under a law code (ELASTIC * 4 + DAMPING, a literal) in mode series (numba only).
 
@@ -276,53 +255,42 @@ def _sweep_law(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
     raise NotImplementedError("numba only")
 
 
+def _modes(elastic: int, damping: int) -> tuple[int, int, int, int]:
+    """Return the mode a law's sweep runs for each asked one (CLOSED .. PREDICTED).
+
+    Hooke has no series (no square root to spare); without damping there is nothing to
+    predict and no floor to the series.
+    """
+    near_clipped = NEAR_FREE if damping == UNDAMPED else NEAR_CLIPPED
+    if elastic == HOOKE:
+        near_clipped = near_free = CLOSED
+    else:
+        near_free = NEAR_FREE
+    predicted = CLOSED if damping == UNDAMPED else PREDICTED
+    return CLOSED, near_clipped, near_free, predicted
+
+
 @overload(_sweep_law, inline="always", jit_options={"fastmath": NJIT["fastmath"]})
 def _sweep_law_typed(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
     if not isinstance(law, types.IntegerLiteral):
         return None
     elastic, damping = divmod(law.literal_value, 4)
-    if elastic == HOOKE and damping == UNDAMPED:
+    closed, near_clipped, near_free, predicted = _modes(elastic, damping)  # constants here
 
-        def only_closed(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
-            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, UNDAMPED,
-                          CLOSED)  # fmt: skip
-
-        return only_closed
-    if elastic == HOOKE:
-
-        def closed(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
-            if series == PREDICTED:
-                return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE,
-                              damping, PREDICTED)  # fmt: skip
-            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HOOKE, damping,
-                          CLOSED)  # fmt: skip
-
-        return closed
-    if damping == UNDAMPED:
-
-        def elastic_only(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
-            if series == NEAR_CLIPPED or series == NEAR_FREE:
-                return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ,
-                              UNDAMPED, NEAR_FREE)  # fmt: skip
-            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, UNDAMPED,
-                          CLOSED)  # fmt: skip
-
-        return elastic_only
-
-    def every_mode(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
+    def sweep(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
         if series == NEAR_CLIPPED:
-            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, damping,
-                          NEAR_CLIPPED)  # fmt: skip
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping,
+                          near_clipped)  # fmt: skip
         if series == NEAR_FREE:
-            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, damping,
-                          NEAR_FREE)  # fmt: skip
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping,
+                          near_free)  # fmt: skip
         if series == PREDICTED:
-            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, damping,
-                          PREDICTED)  # fmt: skip
-        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, HERTZ, damping,
-                      CLOSED)  # fmt: skip
+            return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping,
+                          predicted)  # fmt: skip
+        return _sweep(u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, elastic, damping,
+                      closed)  # fmt: skip
 
-    return every_mode
+    return sweep
 
 
 def rest_table(xi_rest, k0, k, d0, d, elastic, damping_exponent, clip):
@@ -440,10 +408,11 @@ def _advance_of(law: int):
         """
         top = u.size - 1
         n_win = n_win1 - n_win0
-        far = far_contacts(u, rest)
+        # the mode of a sweep with no contact far from rest (a predicting scheme's always)
         near = NEAR_CLIPPED if rest[FLOOR, 0] > -math.inf else NEAR_FREE
         if predict:
-            far, near = True, PREDICTED
+            near = PREDICTED
+        far = not predict and far_contacts(u, rest) > 0
         for n in range(n_begin, n_end):
             t = n * h
             if motion == EXACT:
@@ -458,7 +427,7 @@ def _advance_of(law: int):
                     window_start(win, 0, n_win)
                 accumulate(acc, win, n - n_win0, n_win, hann, z, c, s)
             kick = 0.0 if (first and n == n_begin) else 0.5 * h
-            series = near if predict or not far else CLOSED
+            series = CLOSED if far else near
             xi_top, far = _sweep_law(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series)
             if measure_separation and n >= n_sep0 and xi_top <= 0.0 and separation[0] < 0.0:
                 separation[0] = t

@@ -75,10 +75,7 @@ def order(row: Mapping) -> tuple:
 
 
 def _finite(x) -> bool:
-    try:
-        return math.isfinite(float(x))
-    except (TypeError, ValueError):
-        return False
+    return math.isfinite(_number(x))
 
 
 def usable(row: Mapping) -> bool:

@@ -29,14 +29,6 @@ DAMPING = {"viscoelastic": "viscoelastic", "velocity": "velocity",
            "mass_velocity": "mass_velocity", "tsuji": "tsuji",
            "restitution": "coeff_restitution"}  # fmt: skip
 SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")
-# An unramped bead drive: the driven bead follows a turning atom (fix move rotate, any phase;
-# at phase 0 its height is the former formula's to the bit, its velocity to an ulp: the
-# shipped regression baseline holds), or, with BEAD_WIGGLE and where a whole origin step gives
-# the phase, fix move wiggle moves it: about 0.9 us a step cheaper (no equal-style variable),
-# but its sine of a shifted argument moves 8 of the regression campaign's 96 checks just past
-# the baseline's 1e-12 (R^-1 by up to 1.3e-12 relative, the phase by 1.6e-12: round-off); turn
-# it on with a new baseline (beadcol regress --update)
-BEAD_WIGGLE = False
 
 
 def pair_style(scene: Scene) -> str:
@@ -118,24 +110,7 @@ class Deck:
     # ones are copies of this step's); steps: the run records nothing, the engine reads the
     # final heights
     first_recorded: int = 0
-    drive: str = ""  # how a bead drive moves the driven bead: wiggle, follow or ramp
-
-
-def whole_steps(shift: float, period_steps: float) -> int | None:
-    """Return a step origin >= 0 equal to ``-shift`` steps modulo a period of period_steps.
-
-    None when ``shift`` is not a whole number of steps to round-off (1e-12 of it), or when a
-    positive one needs the period to be a whole number of steps and it is not.
-    """
-    steps = round(shift)
-    if abs(shift - steps) > 1e-12 * max(1.0, abs(shift)):
-        return None
-    if steps <= 0:
-        return -steps
-    per_period = round(period_steps)
-    if abs(period_steps - per_period) > 1e-9 * period_steps:
-        return None
-    return (-steps) % per_period
+    drive: str = ""  # how a bead drive moves the driven bead: follow or ramp
 
 
 def wiggle_origin(scene: Scene, dt: float) -> int:
@@ -148,19 +123,6 @@ def wiggle_origin(scene: Scene, dt: float) -> int:
             f" dt to be whole numbers of steps: give a phase that is a multiple of omega dt"
         )
     return (-steps) % per_period
-
-
-def bead_wiggle_origin(scene: Scene, dt: float) -> int | None:
-    """Step origin of ``fix move wiggle`` making the driven bead follow A cos(omega t + phase).
-
-    LAMMPS' wiggle (fix_move.cpp) sets z = z_c + A sin(w (step - origin) dt) and v_z =
-    A w cos(w (step - origin) dt), w = 2 pi / period: both equal the drive's A cos(w t +
-    phase) and -A w sin(w t + phase) when w origin dt = -(phase + pi / 2) modulo 2 pi, that is
-    when (phase + pi / 2) / (omega dt) is a whole number of steps (at phase 0: a quarter
-    period). None when it is not.
-    """
-    drv = scene.drive
-    return whole_steps((drv.phase + math.pi / 2) / (drv.omega * dt), drv.period / dt)
 
 
 def exact_period(omega: float, period: float) -> float:
@@ -200,10 +162,9 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
 
     The driven bead of an unramped bead drive follows an atom far from the column (in no
     neighbour list) turning about an axis along y by ``fix move rotate``, whose height is A
-    cos(w t + phase) exactly (``Deck.drive`` "follow"); with ``BEAD_WIGGLE``, ``fix move
-    wiggle`` moves it where the phase is a whole number of steps from a quarter period
-    (``bead_wiggle_origin``, "wiggle"); a ramped drive evaluates its formula (``fix move
-    variable``, "ramp").
+    cos(w t + phase) exactly, at any phase (``Deck.drive`` "follow"; at phase 0 its height is
+    the drive formula's to the bit, its velocity to an ulp); a ramped drive evaluates its
+    formula every step (``fix move variable``, "ramp").
     """
     col, drv, run = scene.column, scene.drive, scene.run
     workdir = Path(workdir).resolve()
@@ -217,17 +178,10 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     t_ramp = drv.ramp_periods * drv.period
     ramp0 = 0.0 if t_ramp > 0 else 1.0
     z_start = drv.amplitude * ramp0 * math.cos(drv.phase)
-    rest = col.rest_heights(drv.kind)
-    heights = rest + z_start
+    heights = col.rest_heights(drv.kind) + z_start
     atoms = heights[1:] if wall else heights
     types = np.ones(atoms.size, int) if wall else np.r_[1, np.full(col.n_beads, 2)]
-    origin = None if (wall or t_ramp > 0 or not BEAD_WIGGLE) else bead_wiggle_origin(scene, dt)
-    if wall:
-        motion = ""
-    elif t_ramp > 0:
-        motion = "ramp"
-    else:
-        motion = "follow" if origin is None else "wiggle"
+    motion = "" if wall else ("ramp" if t_ramp > 0 else "follow")
     r, d, side = col.radius, number(2 * col.radius), number(6 * col.radius)
     zlo = heights[0] - 4 * r - 2 * drv.amplitude  # (below -A, the phase atom's lowest)
     zhi = heights[-1] + 4 * r
@@ -259,9 +213,8 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
         "skin": number(0.2 * r), "steps": str(n_end),
         "top_id": str(atoms.size), "below_id": str(atoms.size - 1),
         "limit_damping": " limit_damping" if (damped and col.clip_attractive) else "",
-        "z_rest": number(rest[0]), "z_driver": number(heights[0]),
         "v_driver": number(-drv.amplitude * drv.omega * math.sin(drv.phase)),
-        "wiggle_origin": str(origin or 0), "phase_id": str(atoms.size + 1),
+        "phase_id": str(atoms.size + 1),
         "drive_period": number(exact_period(drv.omega, drv.period)),
         "phase_y": phase_y, "first_recorded": str(first),
         "record_values": " v_ztop v_zlow" if below else " v_ztop",
@@ -275,8 +228,8 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     if wall:
         values["wiggle_origin"] = str(wiggle_origin(scene, dt))
     flags = {"granular": pair_style(scene) == "granular", "damped": damped,
-             "ramp": motion == "ramp", "wiggle": motion == "wiggle",
-             "follow": motion == "follow", "below": below}  # fmt: skip
+             "ramp": motion == "ramp", "follow": motion == "follow",
+             "below": below}  # fmt: skip
     flags["classic"] = not flags["granular"]
     flags["memory"], flags["file"] = record == "memory", record == "file"
     # memory: every step's heights (fix vector), from a later step through fix ave/time, or
