@@ -201,10 +201,21 @@ STATS: dict[str, dict] = {}
 
 @pytest.fixture(scope="session", autouse=True)
 def fuzz_summary(request):
-    """Warm the numba caches once (outside any time limit); print the counts at the end."""
+    """Warm the numba caches once (outside any time limit); print the counts at the end.
+
+    Every base, damped and not: each contact law compiles its own kernel (several seconds on
+    a cold cache), which must not count against an input's time limit.
+    """
     folder = Path(tempfile.mkdtemp(prefix="beadcol_fuzz_warm_"))
-    (folder / "s.toml").write_text(to_toml(shrunk("paper", 2, 1, 1)))
-    invoke(["run", "s.toml", "--engine", "native", "--engine", "linear"], folder, limit=600)
+    for name in BASES:
+        for b in (None, 0.0):
+            scene = shrunk(name, 2, 1, 1)
+            if b is not None:
+                scene["column"].pop("beta", None)
+                scene["column"]["b"] = b
+            (folder / "s.toml").write_text(to_toml(scene))
+            argv = ["run", "s.toml", "--engine", "native", "--engine", "linear"]
+            invoke(argv, folder, limit=600)
     shutil.rmtree(folder, ignore_errors=True)
     start = time.perf_counter()
     yield STATS
@@ -639,7 +650,20 @@ def mutated_scene(draw):
                     if other and other not in table:
                         table[other] = PLAUSIBLE[other]
                         notes["touched"].add(f"{section}.{other}")
+    notes["costly"] |= long_trajectory(scene)
     return scene, notes
+
+
+def long_trajectory(scene: dict) -> bool:
+    """A trajectory over more than 10 periods: a file of every step, slow to write, not a hang.
+
+    (The glass scene at its default 20 + 20 periods writes 3.9 million samples, 160 MB.)
+    """
+    measure = scene.get("measure")
+    if not isinstance(measure, dict) or measure.get("trajectory") is not True:
+        return False
+    timing = timing_of(scene)
+    return timing is None or sum(timing) > 10
 
 
 def must_refuse_scene(scene: dict) -> str:

@@ -432,3 +432,19 @@ def test_a_fresh_process_does_not_count_loading_the_kernels():
     status, counted, total = out.stdout.split()
     assert status == "ok"
     assert float(counted) < 0.02 < 0.08 < float(total) - float(counted)
+
+
+def test_trajectory_file_reads_back_bit_for_bit(tmp_path):
+    """The trajectory CSV holds every sample exactly, with t_s = n dt, header first."""
+    from beadcol.tables import write_trajectory
+
+    column, drive = scene(3, "bead", "clipped", 0.5, 0.0)
+    res = simulate(column, drive, Run(transient_periods=1.0, periods=2.0, trajectory=True))
+    path = tmp_path / "r_trajectory_native.csv"
+    write_trajectory(path, res.trajectory, res.dt)
+    lines = path.read_text().splitlines()
+    assert lines[0] == "t_s,z_top_m"
+    t, z = np.array([[float(x) for x in ln.split(",")] for ln in lines[1:]]).T
+    assert z.size == res.steps + 1
+    assert np.array_equal(z, res.trajectory)
+    assert np.array_equal(t, np.arange(z.size) * res.dt)

@@ -36,9 +36,13 @@ def write_table(path: str | Path, frame: pd.DataFrame) -> None:
 
 
 def write_trajectory(path: str | Path, z: np.ndarray, dt: float) -> None:
-    """Top bead's height z (m) at t = n dt (s), n = 0..len(z)-1."""
+    """Top bead's height z (m) at t = n dt (s), n = 0..len(z)-1, shortest exact decimals.
+
+    Python's repr, not ``"%.17g"``: it reads back bit for bit and writes twice as fast.
+    """
     t = np.arange(z.size) * dt
-    write_table(path, pd.DataFrame({"t_s": t, "z_top_m": z}))
+    rows = "".join(f"{a!r},{b!r}\n" for a, b in zip(t.tolist(), z.tolist(), strict=True))
+    atomic_write_text(path, "t_s,z_top_m\n" + rows)
 
 
 def probe_folder(folder: str | Path, flag: str) -> None:
