@@ -217,12 +217,60 @@ def test_exact_period_gives_omega_to_fix_move():
         assert 2 * math.pi / period == omega
 
 
-def test_ramped_bead_drive_keeps_its_formula(tmp_path):
-    deck = decks.render(scene("bead", b=0.03, periods=(4, 4), ramp_periods=3), tmp_path)
+@pytest.mark.parametrize("b", [0.0, 0.03])
+def test_ramped_bead_drive_is_the_native_drive_then_follows(tmp_path, b):
+    """A ramp shorter than the run: its formula up to the last step before t_ramp, the native
+    solver's drive (kernels.drive_at) to round-off; then the phase atom's, in a second run
+    with no set-up between them, and LAMMPS = native over the whole run."""
+    sc = scene("bead", b=b, periods=(4, 4), ramp_periods=3)
+    deck = decks.render(sc, tmp_path / "deck")
     text = deck.path.read_text()
+    dt, t_ramp = deck.dt, 3 * sc.drive.period
+    n = decks.ramp_end(t_ramp, dt)
+    assert n * dt < t_ramp <= (n + 1) * dt
     assert deck.drive == "ramp"
-    assert "fix             drive driven move variable NULL NULL v_dz NULL NULL v_vz" in text
-    assert "move rotate" not in text
+    assert "ternary" not in text  # the formula holds for every step it is evaluated at
+    assert "v_s" not in text  # a v_ reference to a variable rounds it to 15 digits
+    assert [ln for ln in deck.run.splitlines() if not ln.startswith("#")] == [
+        f"run             {n} post no stop {deck.steps}", "variable        dz equal z[12]",
+        *(["variable        vz equal vz[12]"] if b else []),
+        f"run             {deck.steps - n} pre no stop {deck.steps}",
+    ]  # fmt: skip
+    assert "fix             drive_phase phase move rotate" in text
+    assert deck.data_path.read_text().splitlines()[2] == "12 atoms"
+    drv = sc.drive
+    lmp = lammps_engine.open_deck(deck, tmp_path / "log.lammps")
+    try:  # the driven bead's height and velocity at every step
+        lmp.commands_string(
+            "variable zd equal z[1]\nvariable vd equal vz[1]\nfix driven all vector 1 v_zd v_vd\n"
+            "variable zds vector f_driven[1]\nvariable vds vector f_driven[2]"
+        )
+        lmp.commands_string(deck.run)
+        z, v = (lammps_engine.recorded(lmp, name, deck.steps + 1) for name in ("zds", "vds"))
+    finally:
+        lmp.close()
+    steps = np.arange(deck.steps + 1)
+    want = np.array([kernels.drive_at(k * dt, drv.amplitude, drv.omega, drv.phase, t_ramp)[:2]
+                     for k in steps])  # fmt: skip
+    ramp = steps <= n
+    # the ramp: round-off of the polynomial (measured 18 ulps of A; the native solver contracts
+    # it to FMAs); after it, at phase 0, the phase atom's height to the bit, its speed to an ulp
+    assert np.max(np.abs(z - want[:, 0])[ramp]) <= 1e-14 * drv.amplitude
+    assert np.array_equal(z[~ramp], want[~ramp, 0])
+    if b:
+        speed = drv.amplitude * drv.omega
+        assert np.max(np.abs(v - want[:, 1])[ramp]) <= 1e-14 * speed
+        assert np.max(np.abs(v - want[:, 1])[~ramp]) <= np.spacing(speed)
+    agree(sc, tmp_path)
+
+
+def test_longest_ramp_ends_before_the_last_step():
+    """The ramp lasts the transient at most (a scene check): the follow run has steps."""
+    for periods in ((2, 2), (3, 1), (1, 1)):
+        for omega in (1.0, 0.37, 2.9):
+            sc = scene("bead", b=0.03, periods=periods, ramp_periods=periods[0], Omega=omega)
+            dt, _, _, n_trans, _ = schedule(sc.column, sc.drive, sc.run)
+            assert decks.ramp_end(periods[0] * sc.drive.period, dt) <= n_trans
 
 
 @pytest.mark.parametrize("kind", ["bead", "wall"])

@@ -320,3 +320,19 @@ def test_bad_campaign_is_one_line_exit_2_and_writes_nothing(name, bad_runs):
     for part in BAD[name][1]:
         assert part in lines[0]
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_external_codes_are_submitted_first_in_campaign_order():
+    """The longest rows start first: every LAMMPS case before the native ones."""
+    from beadcol.campaigns.campaign import load_campaign
+    from beadcol.campaigns.sweep import slowest_first
+
+    campaign = load_campaign(shipped_path("campaign", "paper_figure_tolerance"))
+    order = slowest_first(campaign.cases)
+    engines = [spec.engine for spec in order]
+    n_lammps = engines.count("lammps")
+    assert n_lammps == 2
+    assert engines[:n_lammps] == ["lammps"] * n_lammps
+    assert [s.key for s in order[n_lammps:]] == [
+        s.key for s in campaign.cases if s.engine != "lammps"
+    ]

@@ -19,6 +19,7 @@ from pathlib import Path
 from beadcol import engines
 from beadcol.campaigns.campaign import Campaign, CaseSpec
 from beadcol.campaigns.store import FolderLock, Store
+from beadcol.engines.external import ExternalCode
 from beadcol.scene import SceneError
 from beadcol.tables import probe_folder, write_table
 
@@ -108,11 +109,20 @@ def sweep(campaign: Campaign, out: str | Path, workers: int | None = None,
         todo = [c for c in campaign.cases if c.key not in done
                 or (retry_failed and done[c.key]["status"] != "ok")]  # fmt: skip
         if todo:
-            _run(todo, len(campaign.cases), store, done, str(out.resolve() / "runs"), workers,
-                 scheduler, progress)  # fmt: skip
+            _run(slowest_first(todo), len(campaign.cases), store, done,
+                 str(out.resolve() / "runs"), workers, scheduler, progress)  # fmt: skip
         rows = [done[c.key] for c in campaign.cases]
         write_table(out / "results.csv", engines.rows_frame(rows))
     return rows
+
+
+def slowest_first(todo: list[CaseSpec]) -> list[CaseSpec]:
+    """Return the cases of external codes first, then the others, each in campaign order.
+
+    External codes take tens of us per step against ns natively: their rows start first and
+    the workers end together.
+    """
+    return sorted(todo, key=lambda spec: not issubclass(engines.get(spec.engine), ExternalCode))
 
 
 def _run(todo, total, store, done, workdir, workers, scheduler, progress) -> None:

@@ -178,7 +178,7 @@ class LammpsEngine(ExternalCode):
         lmp = None
         try:
             lmp = open_deck(deck, log)
-            lmp.command(deck.run)
+            lmp.commands_string(deck.run)
             z, below = deck_heights(lmp, deck)
         except Exception as err:
             raise RuntimeError(_error_line(err, log)) from None

@@ -96,10 +96,10 @@ def law_words(law, style: str) -> dict:
 
 @dataclass
 class Deck:
-    """A rendered deck: the set-up commands, the run command, and the files written."""
+    """A rendered deck: the set-up commands, the run commands, and the files written."""
 
     setup: str
-    run: str
+    run: str  # one run, or a ramp's two (its end, ``ramp_end``, switches the drive's formula)
     path: Path
     data_path: Path
     steps: int
@@ -139,6 +139,19 @@ def exact_period(omega: float, period: float) -> float:
     return next((p for p in candidates if 2.0 * math.pi / p == omega), period)
 
 
+def ramp_end(t_ramp: float, dt: float) -> int:
+    """Return the last step n whose time n dt (s), as LAMMPS computes it, is before t_ramp.
+
+    The ramp's formula holds up to it; from step n + 1 on its factor is 1.
+    """
+    n = math.ceil(t_ramp / dt)
+    while n > 0 and n * dt >= t_ramp:
+        n -= 1
+    while (n + 1) * dt < t_ramp:
+        n += 1
+    return n
+
+
 def first_recorded(scene: Scene, n_trans: int, n_end: int) -> int:
     """Return the first step whose heights the measurement uses.
 
@@ -163,8 +176,9 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     The driven bead of an unramped bead drive follows an atom far from the column (in no
     neighbour list) turning about an axis along y by ``fix move rotate``, whose height is A
     cos(w t + phase) exactly, at any phase (``Deck.drive`` "follow"; at phase 0 its height is
-    the drive formula's to the bit, its velocity to an ulp); a ramped drive evaluates its
-    formula every step (``fix move variable``, "ramp").
+    the drive formula's to the bit, its velocity to an ulp). A ramped drive ("ramp")
+    evaluates its formula every step up to ``ramp_end`` (``fix move variable``), then
+    follows that atom: the deck's run is two runs joined by ``pre no``.
     """
     col, drv, run = scene.column, scene.drive, scene.run
     workdir = Path(workdir).resolve()
@@ -182,11 +196,13 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     atoms = heights[1:] if wall else heights
     types = np.ones(atoms.size, int) if wall else np.r_[1, np.full(col.n_beads, 2)]
     motion = "" if wall else ("ramp" if t_ramp > 0 else "follow")
+    ramp_steps = ramp_end(t_ramp, dt) if motion == "ramp" else 0  # at most n_trans
+    phase_atom = motion in ("follow", "ramp")
     r, d, side = col.radius, number(2 * col.radius), number(6 * col.radius)
     zlo = heights[0] - 4 * r - 2 * drv.amplitude  # (below -A, the phase atom's lowest)
     zhi = heights[-1] + 4 * r
     lines = [
-        "beadcol column", "", f"{atoms.size + (motion == 'follow')} atoms",
+        "beadcol column", "", f"{atoms.size + phase_atom} atoms",
         f"{types.max()} atom types", f"-{side} {side} xlo xhi", f"-{side} {side} ylo yhi",
         f"{number(zlo)} {number(zhi)} zlo zhi", "", "Atoms # sphere", "",
     ]  # fmt: skip
@@ -196,7 +212,7 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     # the phase atom: at (A sin(phase), 4 R, A cos(phase)), turning about the axis along y
     # through (0, 4 R, 0); 4 R from the column, beyond the pair cutoff 2 R + skin
     phase_y = number(4 * r)
-    if motion == "follow":
+    if phase_atom:
         a_x = number(drv.amplitude * math.sin(drv.phase))
         a_z = number(drv.amplitude * math.cos(drv.phase))
         lines.append(f"{atoms.size + 1} 1 {d} {rho} {a_x} {phase_y} {a_z}")
@@ -209,6 +225,7 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
         "mass": number(col.mass), "gravity": number(col.gravity), "dt": number(dt),
         "amplitude": number(drv.amplitude), "omega": number(drv.omega),
         "phase": number(drv.phase), "z_start": number(z_start), "t_ramp": number(t_ramp),
+        "s": f"(time/{number(t_ramp)})",
         "period": number(drv.period), "wall_lo": number(-drv.amplitude),
         "skin": number(0.2 * r), "steps": str(n_end),
         "top_id": str(atoms.size), "below_id": str(atoms.size - 1),
@@ -217,6 +234,7 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
         "phase_id": str(atoms.size + 1),
         "drive_period": number(exact_period(drv.omega, drv.period)),
         "phase_y": phase_y, "first_recorded": str(first),
+        "ramp_steps": str(ramp_steps), "rest_steps": str(n_end - ramp_steps),
         "record_values": " v_ztop v_zlow" if below else " v_ztop",
         "window_values": (" f_record_window[1] f_record_window[2]" if below
                           else " f_record_window"),
@@ -229,6 +247,7 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
         values["wiggle_origin"] = str(wiggle_origin(scene, dt))
     flags = {"granular": pair_style(scene) == "granular", "damped": damped,
              "ramp": motion == "ramp", "follow": motion == "follow",
+             "phase": phase_atom,
              "below": below}  # fmt: skip
     flags["classic"] = not flags["granular"]
     flags["memory"], flags["file"] = record == "memory", record == "file"

@@ -2,10 +2,10 @@
 
 ``time_run(scene, workdir, remove=())`` renders the scene's deck into ``workdir`` as the
 engine does, sets it up on a fresh instance, removes the named fixes, times the deck's run
-command alone (``run STEPS post yes``; wall and this thread's CPU seconds, so LAMMPS' run
-set-up is included, the deck's rendering and the instance are not) and parses the log:
-"Loop time", the "MPI task timing breakdown" (seconds and fractions per section), CPU use,
-neighbor-list builds, ghost atoms and LAMMPS' memory estimate (MiB).
+commands alone (wall and this thread's CPU seconds, so LAMMPS' run set-up is included, the
+deck's rendering and the instance are not) and parses the log: "Loop time", the "MPI task
+timing breakdown" (seconds and fractions per section), CPU use, neighbor-list builds, ghost
+atoms and LAMMPS' memory estimate (MiB).
 """
 
 from __future__ import annotations
@@ -29,17 +29,19 @@ _MEMORY = re.compile(r"^Per MPI rank memory allocation \(min/avg/max\) = \S+ \| 
 
 
 def parse_log(text: str) -> dict:
-    """Parse the last run of a LAMMPS log (its summary is printed with ``post yes``).
+    """Parse a LAMMPS log: the loop time of its runs, the summary of the last (``post yes``).
 
-    Returns the loop time (s), the number of ranks, per section its seconds and fraction
-    of the loop time, CPU use (fraction), neighbor-list builds, ghost atoms and LAMMPS'
-    memory estimate per rank (MiB). ValueError when the log has no timing breakdown.
+    Returns the loop time (s, summed over the runs: a ramped deck's two), the number of
+    ranks, per section of the last run its seconds and fraction of that run's loop time,
+    CPU use (fraction), neighbor-list builds, ghost atoms and LAMMPS' memory estimate per
+    rank (MiB). ValueError when the log has no timing breakdown.
     """
     loops = list(_LOOP.finditer(text))
     if not loops:
         raise ValueError("no 'Loop time' line in the LAMMPS log")
     tail = text[loops[-1].start() :]
-    out = {"loop_seconds": float(loops[-1].group(1)), "procs": int(loops[-1].group(2))}
+    loop = sum(float(found.group(1)) for found in loops)
+    out = {"loop_seconds": loop, "procs": int(loops[-1].group(2))}
     head = tail.find("MPI task timing breakdown")
     if head < 0:
         raise ValueError("no 'MPI task timing breakdown' in the LAMMPS log (run without post?)")
@@ -98,7 +100,7 @@ def time_run(scene: Scene, workdir: Path, remove: Sequence[str] = ()) -> dict:
         for fix in fixes_to_remove(deck.setup, remove):
             lmp.command(f"unfix {fix}")
         start, cpu = time.perf_counter(), time.thread_time()
-        lmp.command(f"run {deck.steps} post yes")
+        lmp.commands_string(deck.run)
         seconds, cpu = time.perf_counter() - start, time.thread_time() - cpu
         z_top = float(lmp.extract_variable("ztop"))
     finally:
