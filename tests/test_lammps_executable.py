@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import shutil
 
+import numpy as np
 import pytest
 from test_sweep import beadcol
 
@@ -65,6 +66,26 @@ def test_debian_lmp_matches_native(tmp_path, engines_file, kind, style):
     assert lmp["lammps_version"] == lmp["engine_version"]
     rel = abs(float(lmp["reciprocal_response"]) / float(native["reciprocal_response"]) - 1)
     assert rel < 1e-9
+
+
+@pytest.mark.parametrize("b", [0.0, 0.03])
+def test_debian_lmp_ramped_drive_matches_native(tmp_path, engines_file, b):
+    """A ramped drive's two runs (joined by pre no, the drive's variables redefined between
+    them) in the 29Sep2021 executable: the heights and R^-1 of native to round-off."""
+    out = tmp_path / "r.csv"
+    done = beadcol("--engines", engines_file, "run", "paper", *SHRINK, f"--set=column.b={b}",
+                   "--set=drive.ramp_periods=1", "--set=measure.trajectory=true",
+                   "--engine", "native", "--engine", "lmp", "--out", out, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    found = rows(out)
+    rel = float(found["lmp"]["reciprocal_response"]) / float(found["native"]["reciprocal_response"])
+    assert abs(rel - 1) < 1e-9
+    z = {name: np.loadtxt(tmp_path / f"r_trajectory_{name}.csv", delimiter=",", skiprows=1)
+         for name in ("native", "lmp")}  # fmt: skip
+    assert z["lmp"].shape == z["native"].shape
+    assert np.max(np.abs(z["lmp"][:, 1] - z["native"][:, 1])) < 1e-6 * 1e-4  # A0 = 1e-4 m
+    deck = next(tmp_path.glob("lmp_*/in.lmp")).read_text()
+    assert "pre no stop" in deck
 
 
 def test_missing_or_wrong_commands_are_failed_rows(tmp_path, engines_file):
