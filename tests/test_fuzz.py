@@ -208,14 +208,16 @@ def fuzz_summary(request):
     """
     folder = Path(tempfile.mkdtemp(prefix="beadcol_fuzz_warm_"))
     for name in BASES:
-        for b in (None, 0.0):
+        for damped in (True, False):
             scene = shrunk(name, 2, 1, 1)
-            if b is not None:
-                scene["column"].pop("beta", None)
-                scene["column"]["b"] = b
+            column = scene["column"]
+            if not damped:  # the material form's damping is alpha, the continuum form's b
+                column.pop("beta", None)
+                column["alpha" if "alpha" in column else "b"] = 0.0
             (folder / "s.toml").write_text(to_toml(scene))
             argv = ["run", "s.toml", "--engine", "native", "--engine", "linear"]
-            invoke(argv, folder, limit=600)
+            code, _, stderr = invoke(argv, folder, limit=600)
+            assert code == 0, (name, damped, stderr)
     shutil.rmtree(folder, ignore_errors=True)
     start = time.perf_counter()
     yield STATS

@@ -1,6 +1,7 @@
 """LAMMPS (from PyPI) against the native solver: single contacts, trajectories, response."""
 
 import math
+import re
 import shutil
 
 import numpy as np
@@ -217,22 +218,27 @@ def test_exact_period_gives_omega_to_fix_move():
         assert 2 * math.pi / period == omega
 
 
-@pytest.mark.parametrize("b", [0.0, 0.03])
-def test_ramped_bead_drive_is_the_native_drive_then_follows(tmp_path, b):
+# (b, phase, ramp periods): undamped and damped, a phase, a ramp shorter than one step
+RAMPS = [(0.0, 0.0, 3), (0.03, 0.0, 3), (0.03, 1.0, 2.5), (0.03, 0.0, 1e-4)]
+
+
+@pytest.mark.parametrize(("b", "phase", "ramp_periods"), RAMPS)
+def test_ramped_bead_drive_is_the_native_drive_then_follows(tmp_path, b, phase, ramp_periods):
     """A ramp shorter than the run: its formula up to the last step before t_ramp, the native
     solver's drive (kernels.drive_at) to round-off; then the phase atom's, in a second run
-    with no set-up between them, and LAMMPS = native over the whole run."""
-    sc = scene("bead", b=b, periods=(4, 4), ramp_periods=3)
+    with no set-up between them (one would put the top bead 1.8e-6 A0 off), and LAMMPS =
+    native over the whole run to 1e-9 A0 (measured 2e-10)."""
+    sc = scene("bead", b=b, periods=(4, 4), ramp_periods=ramp_periods, phase=phase)
     deck = decks.render(sc, tmp_path / "deck")
     text = deck.path.read_text()
-    dt, t_ramp = deck.dt, 3 * sc.drive.period
+    dt, t_ramp = deck.dt, ramp_periods * sc.drive.period
     n = decks.ramp_end(t_ramp, dt)
-    assert n * dt < t_ramp <= (n + 1) * dt
+    assert n * dt < t_ramp <= (n + 1) * dt or (n == 0 and t_ramp <= dt)
     assert deck.drive == "ramp"
     assert "ternary" not in text  # the formula holds for every step it is evaluated at
     assert "v_s" not in text  # a v_ reference to a variable rounds it to 15 digits
     assert [ln for ln in deck.run.splitlines() if not ln.startswith("#")] == [
-        f"run             {n} post no stop {deck.steps}", "variable        dz equal z[12]",
+        f"run             {n} stop {deck.steps}", "variable        dz equal z[12]",
         *(["variable        vz equal vz[12]"] if b else []),
         f"run             {deck.steps - n} pre no stop {deck.steps}",
     ]  # fmt: skip
@@ -252,16 +258,33 @@ def test_ramped_bead_drive_is_the_native_drive_then_follows(tmp_path, b):
     steps = np.arange(deck.steps + 1)
     want = np.array([kernels.drive_at(k * dt, drv.amplitude, drv.omega, drv.phase, t_ramp)[:2]
                      for k in steps])  # fmt: skip
-    ramp = steps <= n
-    # the ramp: round-off of the polynomial (measured 18 ulps of A; the native solver contracts
-    # it to FMAs); after it, at phase 0, the phase atom's height to the bit, its speed to an ulp
-    assert np.max(np.abs(z - want[:, 0])[ramp]) <= 1e-14 * drv.amplitude
-    assert np.array_equal(z[~ramp], want[~ramp, 0])
+    # round-off: of the ramp's polynomial (measured 18 ulps of A; the native solver contracts
+    # it to FMAs) and of the phase atom's turn; at phase 0 the atom's height is the bit's
+    speed = drv.amplitude * drv.omega
+    assert np.max(np.abs(z - want[:, 0])) <= 1e-14 * drv.amplitude
+    if phase == 0.0:
+        assert np.array_equal(z[n + 1 :], want[n + 1 :, 0])
     if b:
-        speed = drv.amplitude * drv.omega
-        assert np.max(np.abs(v - want[:, 1])[ramp]) <= 1e-14 * speed
-        assert np.max(np.abs(v - want[:, 1])[~ramp]) <= np.spacing(speed)
-    agree(sc, tmp_path)
+        assert np.max(np.abs(v - want[:, 1])) <= 1e-14 * speed
+    _, z_native = run_engine("native", sc, tmp_path)
+    lmp_row, z_lammps = run_engine("lammps", sc, tmp_path)
+    assert lmp_row["status"] == "ok", lmp_row["message"]
+    assert np.max(np.abs(z_native - z_lammps)) < 1e-9 * drv.amplitude
+
+
+def test_ramped_deck_is_timed_over_both_runs(tmp_path):
+    """The speed study's timing of a ramped deck: both runs' loop times and sections."""
+    sc = scene("bead", b=0.03, periods=(2, 2), ramp_periods=1)
+    timed = timing.time_run(sc, tmp_path)
+    info = timed["breakdown"]
+    log = (tmp_path / "log.lammps").read_text()
+    loops = re.findall(r"^Loop time of (\S+) on 1 procs for (\d+) steps", log, re.M)
+    assert len(loops) == 2
+    assert sum(int(k) for _, k in loops) == timed["steps"]
+    assert info["loop_seconds"] == pytest.approx(sum(float(t) for t, _ in loops))
+    sections = sum(info[f"{s.lower()}_seconds"] for s in timing.SECTIONS)
+    assert sections == pytest.approx(info["loop_seconds"], rel=0.02)
+    assert sum(info[f"{s.lower()}_fraction"] for s in timing.SECTIONS) == pytest.approx(1, rel=0.02)
 
 
 def test_longest_ramp_ends_before_the_last_step():

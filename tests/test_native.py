@@ -448,3 +448,6 @@ def test_trajectory_file_reads_back_bit_for_bit(tmp_path):
     assert z.size == res.steps + 1
     assert np.array_equal(z, res.trajectory)
     assert np.array_equal(t, np.arange(z.size) * res.dt)
+    z[5] = math.nan  # a missing sample: an empty field, as pandas writes one
+    write_trajectory(path, z, res.dt)
+    assert path.read_text().splitlines()[6] == f"{float(t[5])!r},"

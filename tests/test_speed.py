@@ -101,12 +101,19 @@ Neighbor list builds = 0
 """
     info = timing.parse_log(text)
     assert info["loop_seconds"] == pytest.approx(0.108031)
-    assert info["pair_fraction"] == pytest.approx(0.7823)
+    assert info["pair_fraction"] == pytest.approx(0.084508 / 0.108031)  # printed: 78.23 %
     assert info["other_seconds"] == pytest.approx(0.002776)
     assert info["neighbor_builds"] == 0
     assert info["ghosts"] == 0
     with pytest.raises(ValueError, match="breakdown"):
         timing.parse_log(text.split("MPI task")[0])
+    two = timing.parse_log(text + text.replace("builds = 0", "builds = 3"))  # a ramp's two runs
+    assert two["loop_seconds"] == pytest.approx(2 * 0.108031)
+    assert two["pair_seconds"] == pytest.approx(2 * 0.084508)
+    assert two["pair_fraction"] == pytest.approx(info["pair_fraction"])
+    assert two["neighbor_builds"] == 3
+    with pytest.raises(ValueError, match="breakdown"):  # a run without its summary
+        timing.parse_log(text.split("MPI task")[0] + text)
 
 
 def test_study_data_names_the_engines():

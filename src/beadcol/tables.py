@@ -42,6 +42,8 @@ def write_trajectory(path: str | Path, z: np.ndarray, dt: float) -> None:
     """
     t = np.arange(z.size) * dt
     rows = "".join(f"{a!r},{b!r}\n" for a, b in zip(t.tolist(), z.tolist(), strict=True))
+    if np.isnan(z).any():  # an empty field, as in every other table
+        rows = rows.replace(",nan\n", ",\n")
     atomic_write_text(path, "t_s,z_top_m\n" + rows)
 
 

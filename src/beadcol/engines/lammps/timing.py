@@ -29,38 +29,48 @@ _MEMORY = re.compile(r"^Per MPI rank memory allocation \(min/avg/max\) = \S+ \| 
 
 
 def parse_log(text: str) -> dict:
-    """Parse a LAMMPS log: the loop time of its runs, the summary of the last (``post yes``).
+    """Parse a LAMMPS log: the timing summaries of its runs (``post yes``), added up.
 
-    Returns the loop time (s, summed over the runs: a ramped deck's two), the number of
-    ranks, per section of the last run its seconds and fraction of that run's loop time,
-    CPU use (fraction), neighbor-list builds, ghost atoms and LAMMPS' memory estimate per
-    rank (MiB). ValueError when the log has no timing breakdown.
+    Returns the loop time (s) summed over the runs (a ramped deck's two), the number of
+    ranks, per section its seconds summed and its fraction of the summed loop time, CPU use
+    (fraction, weighted by loop time), neighbor-list builds (summed), ghost atoms and
+    LAMMPS' memory estimate per rank (MiB) of the last run. ValueError when a run has no
+    timing breakdown.
     """
     loops = list(_LOOP.finditer(text))
     if not loops:
         raise ValueError("no 'Loop time' line in the LAMMPS log")
-    tail = text[loops[-1].start() :]
-    loop = sum(float(found.group(1)) for found in loops)
-    out = {"loop_seconds": loop, "procs": int(loops[-1].group(2))}
-    head = tail.find("MPI task timing breakdown")
-    if head < 0:
-        raise ValueError("no 'MPI task timing breakdown' in the LAMMPS log (run without post?)")
-    for line in tail[head:].splitlines()[3:]:
-        fields = [f.strip() for f in line.split("|")]
-        if len(fields) != 6 or fields[0] not in SECTIONS:
-            break
-        name = fields[0].lower()
-        out[f"{name}_seconds"] = float(fields[2])
-        out[f"{name}_fraction"] = float(fields[5]) / 100.0
+    ends = [found.start() for found in loops[1:]] + [len(text)]
+    out = {"loop_seconds": 0.0, "procs": int(loops[-1].group(2)), "neighbor_builds": 0}
+    out |= {f"{s.lower()}_seconds": 0.0 for s in SECTIONS}
+    cpu = 0.0
+    for found, end in zip(loops, ends, strict=True):
+        block = text[found.start() : end]
+        loop = float(found.group(1))
+        out["loop_seconds"] += loop
+        head = block.find("MPI task timing breakdown")
+        if head < 0:
+            raise ValueError("no 'MPI task timing breakdown' in the LAMMPS log (run without post?)")
+        seen = set()
+        for line in block[head:].splitlines()[3:]:
+            fields = [f.strip() for f in line.split("|")]
+            if len(fields) != 6 or fields[0] not in SECTIONS:
+                break
+            out[f"{fields[0].lower()}_seconds"] += float(fields[2])
+            seen.add(fields[0])
+        missing = [s for s in SECTIONS if s not in seen]
+        if missing:
+            raise ValueError(f"section {missing[0]} missing from the LAMMPS timing breakdown")
+        use = _CPU.search(block)
+        cpu += loop * (float(use.group(1)) / 100.0 if use else math.nan)
+        builds = _BUILDS.search(block)
+        out["neighbor_builds"] += int(builds.group(1)) if builds else 0
+        ghosts = _GHOSTS.search(block)
+        out["ghosts"] = float(ghosts.group(1)) if ghosts else math.nan
     for section in SECTIONS:
-        if f"{section.lower()}_fraction" not in out:
-            raise ValueError(f"section {section} missing from the LAMMPS timing breakdown")
-    found = _CPU.search(tail)
-    out["cpu_use"] = float(found.group(1)) / 100.0 if found else math.nan
-    found = _BUILDS.search(tail)
-    out["neighbor_builds"] = int(found.group(1)) if found else -1
-    found = _GHOSTS.search(tail)
-    out["ghosts"] = float(found.group(1)) if found else math.nan
+        name = section.lower()
+        out[f"{name}_fraction"] = out[f"{name}_seconds"] / out["loop_seconds"]
+    out["cpu_use"] = cpu / out["loop_seconds"]
     memory = list(_MEMORY.finditer(text[: loops[-1].start()]))
     out["lammps_memory_mib"] = float(memory[-1].group(1)) if memory else math.nan
     return out
@@ -87,7 +97,7 @@ def time_run(scene: Scene, workdir: Path, remove: Sequence[str] = ()) -> dict:
     ``remove``: fixes of the deck to remove before the run, where the deck has them, with the
     fixes that serve them (``fixes_to_remove``; a diagnostic of their cost: ``record`` records
     the heights, ``drive`` moves the driven bead). Returns ``seconds`` and ``cpu_seconds`` of
-    the run command, ``steps``, ``dt`` (s), ``z_top`` (the top bead's final height, m);
+    the deck's run commands, ``steps``, ``dt`` (s), ``z_top`` (the top bead's final height, m);
     ``breakdown``, the parsed log; ``columns``, this engine's columns of the speed table;
     ``compare``, further timings of the run (s) to compare with other engines: ``loop``,
     LAMMPS' loop time.
