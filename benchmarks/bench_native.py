@@ -6,9 +6,13 @@ scaled to N beads, with the automatic time step, through ``solver.ColumnState.ad
 ``simulate`` calls it. A fixed number of steps, 2e8 / N bounded to [2e3, 2e6], gives each
 measurement 2e7..2e8 bead-steps. numba is warmed up first; the best of --repeats runs counts.
 
-Also written beside the CSV (``--out`` with ``_ceiling`` before the suffix): the
-memory-traffic ceilings at each N, a numpy copy of the sweep's working set (u, v, xi_rest) and
-a numba loop with the sweep's loads and stores but no sqrt and no force law. ``--asm`` counts
+The paper's law is timed twice more in ``closed`` form: every contact takes the closed form
+(its rest table says none is near rest), which a contact far from rest does.
+
+Also written beside the CSV (``--out`` with ``_ceiling`` before the suffix): the ceilings at
+each N, a numpy copy of the sweep's working set (u, v, xi_rest), a numba loop with the
+sweep's loads and stores but no sqrt and no force law, and one taking a square root per
+element and step. ``--asm`` counts
 packed (zmm/ymm) and scalar sqrt and arithmetic instructions in the compiled kernels (numba
 compiles afresh into a temporary cache for that: it shows no code loaded from its cache).
 """
@@ -49,6 +53,7 @@ DAMPINGS = (
     "hooke",
     "hooke/velocity",
 )  # the paper's law three ways, then the other laws' kernels
+CLOSED = ("none", "viscoelastic")  # timed again with every contact in the closed form
 BEAD_STEPS = 2e8  # work per measurement
 STEPS_RANGE = (2_000, 2_000_000)
 BYTES_PER_BEAD_STEP = 40  # u[j], v[j] read and written, xi_rest[j] read (u[j+1] from cache)
@@ -98,13 +103,20 @@ def steps_for(n_beads: int, bead_steps: float = BEAD_STEPS) -> int:
     return int(min(hi, max(lo, round(bead_steps / n_beads))))
 
 
-def time_native(n_beads: int, damping: str, steps: int, repeats: int = 3) -> float:
-    """Best wall-clock time (s) of `steps` response-measuring steps from the rest state."""
+def time_native(n_beads: int, damping: str, steps: int, repeats: int = 3,
+                closed: bool = False) -> float:  # fmt: skip
+    """Best wall-clock time (s) of `steps` response-measuring steps from the rest state.
+
+    closed: no contact counts as near rest (its limit -1 in the rest table), every sweep
+    takes the closed form.
+    """
     column, drive = paper_scene(n_beads, damping)
     dt, _, _ = time_step(column, drive, Run())
     best = math.inf
     for _ in range(repeats):
         state = ColumnState(column, drive, dt)
+        if closed:
+            state.rest[kernels.LIMIT] = -1.0
         acc, win = new_accumulator(), np.zeros(4)
         start = time.perf_counter()
         status, _ = state.advance(steps, window=(0, steps, True), acc=acc, win=win)
@@ -122,6 +134,7 @@ def warm_up() -> None:
         dt, _, _ = time_step(column, drive, Run())
         ColumnState(column, drive, dt).advance(64, window=(0, 64, True))
     _traffic(np.zeros(11), np.zeros(11), np.zeros(10), 1e-3, 1)
+    _roots(np.ones(10), 1)
 
 
 @njit(cache=False, nogil=True, error_model="numpy", boundscheck=False)
@@ -137,8 +150,18 @@ def _traffic(u, v, xi_rest, h, steps):
     return u[1]
 
 
+@njit(cache=False, nogil=True, error_model="numpy", boundscheck=False)
+def _roots(x, steps):
+    """A square root per element and step, and nothing else (x stays near 1)."""
+    for _ in range(steps):
+        for j in range(x.size):
+            x[j] = math.sqrt(x[j] + 0.5) * 0.8
+    return x[0]
+
+
 def ceilings(n_beads: int, steps: int, repeats: int = 3) -> dict:
-    """ns per bead of a numpy copy of the working set (u, v, xi_rest) and of `_traffic`."""
+    """ns per bead of a numpy copy of the working set (u, v, xi_rest), of `_traffic` and of
+    `_roots` (ns per square root)."""
     n = n_beads
     src, dst = np.random.default_rng(0).random(3 * n + 2), np.empty(3 * n + 2)
     copies = max(1, steps)
@@ -154,6 +177,12 @@ def ceilings(n_beads: int, steps: int, repeats: int = 3) -> dict:
         start = time.perf_counter()
         _traffic(u, v, xi, 1e-9, steps)
         best_traffic = min(best_traffic, time.perf_counter() - start)
+    best_roots = math.inf
+    for _ in range(repeats):
+        x = np.ones(n)
+        start = time.perf_counter()
+        _roots(x, steps)
+        best_roots = min(best_roots, time.perf_counter() - start)
     bead_steps = n * steps
     return {
         "n_beads": n,
@@ -162,6 +191,7 @@ def ceilings(n_beads: int, steps: int, repeats: int = 3) -> dict:
         "copy_gb_per_s": 2 * 8 * (3 * n + 2) * copies / best_copy / 1e9,
         "traffic_loop_ns_per_bead_step": 1e9 * best_traffic / bead_steps,
         "traffic_loop_gb_per_s": BYTES_PER_BEAD_STEP * bead_steps / best_traffic / 1e9,
+        "sqrt_loop_ns_per_element": 1e9 * best_roots / bead_steps,
     }
 
 
@@ -206,12 +236,13 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{'n_beads':>8} {'damping':>12} {'steps':>9} {'seconds':>9} {'ns/bead-step':>12}")
     for n in sizes:
         steps = steps_for(n, bead_steps)
-        for damping in DAMPINGS:
-            seconds = time_native(n, damping, steps, args.repeats)
+        for damping, form in [(d, "auto") for d in DAMPINGS] + [(d, "closed") for d in CLOSED]:
+            seconds = time_native(n, damping, steps, args.repeats, form == "closed")
             ns = 1e9 * seconds / (n * steps)
-            rows.append({"n_beads": n, "damping": damping, "steps": steps,
+            rows.append({"n_beads": n, "damping": damping, "form": form, "steps": steps,
                          "seconds": seconds, "ns_per_bead_step": ns})  # fmt: skip
-            print(f"{n:>8} {damping:>12} {steps:>9} {seconds:>9.4f} {ns:>12.3f}", flush=True)
+            label = damping if form == "auto" else f"{damping} closed"
+            print(f"{n:>8} {label:>12} {steps:>9} {seconds:>9.4f} {ns:>12.3f}", flush=True)
     write_csv(args.out, rows)
     print(f"wrote {args.out}")
 
@@ -220,11 +251,12 @@ def main(argv: list[str] | None = None) -> None:
         path = args.out.with_name(f"{args.out.stem}_ceiling{args.out.suffix}")
         write_csv(path, ceil)
         print(f"\n{'n_beads':>8} {'copy ns/bead':>12} {'copy GB/s':>10} "
-              f"{'traffic ns/bead-step':>20} {'traffic GB/s':>12}")  # fmt: skip
+              f"{'traffic ns/bead-step':>20} {'traffic GB/s':>12} {'sqrt ns':>8}")  # fmt: skip
         for c in ceil:
             print(f"{c['n_beads']:>8} {c['numpy_copy_ns_per_bead']:>12.3f} "
                   f"{c['copy_gb_per_s']:>10.1f} {c['traffic_loop_ns_per_bead_step']:>20.3f} "
-                  f"{c['traffic_loop_gb_per_s']:>12.1f}")  # fmt: skip
+                  f"{c['traffic_loop_gb_per_s']:>12.1f} "
+                  f"{c['sqrt_loop_ns_per_element']:>8.3f}")  # fmt: skip
         print(f"wrote {path}")
 
     if args.asm:  # the kernels the timed runs compiled: each sweep (law, mode), each loop

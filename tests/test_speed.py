@@ -112,6 +112,8 @@ Neighbor list builds = 0
     assert two["pair_seconds"] == pytest.approx(2 * 0.084508)
     assert two["pair_fraction"] == pytest.approx(info["pair_fraction"])
     assert two["neighbor_builds"] == 3
+    unsaid = timing.parse_log(text + text.replace("Neighbor list builds = 0\n", ""))
+    assert unsaid["neighbor_builds"] == -1  # not 0: one run does not say
     with pytest.raises(ValueError, match="breakdown"):  # a run without its summary
         timing.parse_log(text.split("MPI task")[0] + text)
 

@@ -147,7 +147,7 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
                 runs[step, s] = Result(status="failed", message=str(err))
         return runs[step, s]
 
-    def value(dt: float, s: float) -> float:  # the row's R^-1: R(dt), or extrapolated
+    def reported(dt: float, s: float) -> float:  # the row's R^-1: R(dt), or extrapolated
         fine, coarse = at(dt, s), at(2 * dt, s)
         if not extrapolate or fine.status != "ok" or coarse.status != "ok":
             return fine.reciprocal_response if fine.status == "ok" else math.inf
@@ -194,7 +194,7 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
             if s < 1:  # against the run twice as long, both at dt -> 0 (their step errors
                 # differ: a short run's transient has its own)
                 longer = SCALES[k + 1]
-                short, full = value(dt, s), value(dt, longer)
+                short, full = reported(dt, s), reported(dt, longer)
                 window = (short - full) / short - delta + estimate(dt, longer)[0]
                 length = (f"run: {s:g} x the scene's ramp, transient and window, against "
                           f"{SCALES[k + 1]:g} x")  # fmt: skip
@@ -214,8 +214,9 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
     coarse = at(2 * dt, s)
     if coarse.status != "ok":  # the value needs it: the row fails with its reason
         return Plan(fixed, coarse, delta, what)
-    value = _extrapolated(fine, coarse, p)
-    return Plan(fixed, fine, delta, what, value, fine.wall_time_s + coarse.wall_time_s, **parts)
+    extrapolated = _extrapolated(fine, coarse, p)
+    seconds = fine.wall_time_s + coarse.wall_time_s
+    return Plan(fixed, fine, delta, what, extrapolated, seconds, **parts)
 
 
 def error_columns(row: dict, plan: Plan) -> None:

@@ -248,9 +248,8 @@ def far_contacts(u, rest):
 def _sweep_law(law, u, v, a_prev, rest, k0, k, d0, d, h, kick, u0, v0, series):
     """Sweep under a law code (ELASTIC * 4 + DAMPING, a literal) in mode series (numba only).
 
-    Typed per law (``_sweep_law_typed``): a kernel compiles the sweeps of its law alone.
-    Hooke sweeps take the closed form (it has no square root); without damping there is
-    nothing to predict, nor a floor to the series.
+    Typed per law (``_sweep_law_typed``): a kernel compiles the sweeps of its law alone, in
+    the modes ``_modes`` gives it.
     """
     raise NotImplementedError("numba only")
 

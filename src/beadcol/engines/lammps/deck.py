@@ -197,7 +197,7 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     types = np.ones(atoms.size, int) if wall else np.r_[1, np.full(col.n_beads, 2)]
     motion = "" if wall else ("ramp" if t_ramp > 0 else "follow")
     ramp_steps = ramp_end(t_ramp, dt) if motion == "ramp" else 0  # at most n_trans
-    phase_atom = motion in ("follow", "ramp")
+    phase_atom = not wall  # followed from the start, or from the ramp's end
     r, d, side = col.radius, number(2 * col.radius), number(6 * col.radius)
     zlo = heights[0] - 4 * r - 2 * drv.amplitude  # (below -A, the phase atom's lowest)
     zhi = heights[-1] + 4 * r
@@ -246,8 +246,7 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     if wall:
         values["wiggle_origin"] = str(wiggle_origin(scene, dt))
     flags = {"granular": pair_style(scene) == "granular", "damped": damped,
-             "ramp": motion == "ramp", "follow": motion == "follow",
-             "phase": phase_atom,
+             "ramp": motion == "ramp", "follow": motion == "follow", "phase": phase_atom,
              "below": below}  # fmt: skip
     flags["classic"] = not flags["granular"]
     flags["memory"], flags["file"] = record == "memory", record == "file"

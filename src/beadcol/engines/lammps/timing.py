@@ -33,7 +33,8 @@ def parse_log(text: str) -> dict:
 
     Returns the loop time (s) summed over the runs (a ramped deck's two), the number of
     ranks, per section its seconds summed and its fraction of the summed loop time, CPU use
-    (fraction, weighted by loop time), neighbor-list builds (summed), ghost atoms and
+    (fraction, weighted by loop time), neighbor-list builds (summed; -1 when a run does not
+    say), ghost atoms and
     LAMMPS' memory estimate per rank (MiB) of the last run. ValueError when a run has no
     timing breakdown.
     """
@@ -41,9 +42,9 @@ def parse_log(text: str) -> dict:
     if not loops:
         raise ValueError("no 'Loop time' line in the LAMMPS log")
     ends = [found.start() for found in loops[1:]] + [len(text)]
-    out = {"loop_seconds": 0.0, "procs": int(loops[-1].group(2)), "neighbor_builds": 0}
+    out = {"loop_seconds": 0.0, "procs": int(loops[-1].group(2))}
     out |= {f"{s.lower()}_seconds": 0.0 for s in SECTIONS}
-    cpu = 0.0
+    cpu, builds = 0.0, []
     for found, end in zip(loops, ends, strict=True):
         block = text[found.start() : end]
         loop = float(found.group(1))
@@ -63,14 +64,15 @@ def parse_log(text: str) -> dict:
             raise ValueError(f"section {missing[0]} missing from the LAMMPS timing breakdown")
         use = _CPU.search(block)
         cpu += loop * (float(use.group(1)) / 100.0 if use else math.nan)
-        builds = _BUILDS.search(block)
-        out["neighbor_builds"] += int(builds.group(1)) if builds else 0
+        built = _BUILDS.search(block)
+        builds.append(int(built.group(1)) if built else None)
         ghosts = _GHOSTS.search(block)
         out["ghosts"] = float(ghosts.group(1)) if ghosts else math.nan
     for section in SECTIONS:
         name = section.lower()
         out[f"{name}_fraction"] = out[f"{name}_seconds"] / out["loop_seconds"]
     out["cpu_use"] = cpu / out["loop_seconds"]
+    out["neighbor_builds"] = -1 if None in builds else sum(builds)
     memory = list(_MEMORY.finditer(text[: loops[-1].start()]))
     out["lammps_memory_mib"] = float(memory[-1].group(1)) if memory else math.nan
     return out
