@@ -14,9 +14,14 @@ $(BIN)/beadcol: pyproject.toml
 
 setup: $(BIN)/beadcol
 
+# The README's main job: a campaign (default: the shipped "default") and its verdict; fails
+# (exit 1) when a gating comparison does (make validate CAMPAIGN=FILE OUT=DIR for another).
+CAMPAIGN ?= default
+OUT ?= results/default
+
 validate: setup
-	$(BIN)/beadcol sweep default --out results/default
-	$(BIN)/beadcol report results/default
+	$(BIN)/beadcol sweep $(CAMPAIGN) --out $(OUT)
+	$(BIN)/beadcol report $(OUT)
 
 lint: setup
 	$(BIN)/ruff check .

@@ -879,7 +879,7 @@ def set_inputs(draw):
     _, scene = draw(small_scene())
     sets = [draw(override(scene)) for _ in range(draw(st.sampled_from([1, 1, 2, 3])))]
     effective = copy.deepcopy(scene)
-    refuse, costly_run, final = "", False, []
+    refuse, costly_run, final, set_keys = "", False, [], set()
     for text in sets:
         key, value = parse_set(text)
         is_int = isinstance(value, int) and not isinstance(value, bool)
@@ -898,7 +898,15 @@ def set_inputs(draw):
             continue
         base = effective[section].get(name) if isinstance(effective.get(section), dict) else None
         costly_run |= costly(key, value, base)
-        effective.setdefault(section, {})[name] = value
+        table = effective.setdefault(section, {})
+        for forms in FORMS:  # one form replaces the file's others; two --set forms: refused
+            if name in forms:
+                if any(f"{section}.{other}" in set_keys for other in forms if other != name):
+                    refuse = refuse or f"--set gives two forms of one quantity ({key})"
+                for other in forms:
+                    table.pop(other, None)
+        set_keys.add(key)
+        table[name] = value
     sets = final
     refuse = refuse or must_refuse_scene(effective)
     engines = (

@@ -157,6 +157,8 @@ def test_cross_version_regression_against_the_pypi_baseline(tmp_path, engines_fi
     assert "lammps: baseline 20250722; lmp now" in done.stdout
     table = pd.read_csv(out / "regression.csv")
     assert len(table) == 96
+    assert list(table.engine.unique()) == ["lmp", "native"]  # the engine that ran
+    assert table.why.isna().all()  # the baseline's scene ids are today's
     numeric = table[table.quantity != "separated"]
     assert numeric.difference.astype(float).max() < 1e-10
     assert not table[table.quantity == "separated"].moved.any()

@@ -150,12 +150,12 @@ values = [0.5, 1.0, 3.0]
 def test_sweep_and_report(beadcol):
     (beadcol.cwd / "toy.toml").write_text(CAMPAIGN)
     done = beadcol("sweep", "toy.toml", "--out", "res", "--workers", "2")
-    assert "9 cases, 0 failed" in done.stdout
+    assert "9 cases, 0 failed runs" in done.stdout
     res = beadcol.cwd / "res"
     assert len(list((res / "cases").glob("*-toy.json"))) == 3
     assert json.loads((res / "versions.json").read_text())["engine toy"] == "0.1"
     again = beadcol("sweep", "toy.toml", "--out", "res")  # resumed: nothing left to run
-    assert "9 cases, 0 failed" in again.stdout
+    assert "9 cases, 0 failed runs" in again.stdout
     beadcol("report", "res")
     table = pd.read_csv(res / "agreement.csv")
     toy = table[(table.engine_a == "toy") | (table.engine_b == "toy")]

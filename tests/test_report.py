@@ -36,7 +36,8 @@ key = "drive.Omega"
 values = {OMEGAS}
 """
 RESPONSE_FILES = {"report_results.csv", "agreement.csv", "agreement_summary.csv",
-                  "response.png", "agreement.png"}  # fmt: skip
+                  "response.png", "agreement.png", "summary.json", "junit.xml",
+                  "index.html", "matrix.png", "phase.png"}  # fmt: skip
 
 
 def _assert_image(path):
@@ -61,7 +62,7 @@ def campaign_folder(tmp_path_factory):
 
 
 def test_report_of_a_real_sweep(campaign_folder):
-    written = report(campaign_folder)
+    written, _ = report(campaign_folder)
     assert {p.name for p in written} == RESPONSE_FILES
     assert all(p.parent == campaign_folder and p.stat().st_size > 0 for p in written)
     assert (campaign_folder / "results.csv").is_file()
@@ -78,11 +79,15 @@ def test_report_of_a_real_sweep(campaign_folder):
     assert (table.phase_difference_rad.abs() <= math.pi).all()
     nl = table[(table.engine_a == "native") & (table.engine_b == "linear")]
     rtol, atol, _ = TOLERANCES["linear response"]
-    assert (nl.tolerance_rtol == rtol).all()
+    # the reference's rtol plus the native row's own error estimate (its step and window)
+    results = pd.read_csv(campaign_folder / "results.csv")
+    native = results[results.engine == "native"].set_index("scene_id").error_estimate
+    assert np.allclose(nl.tolerance_rtol, rtol + native[nl.scene_id].to_numpy(), rtol=1e-12)
     assert (nl.tolerance_atol == atol).all()
     assert nl.passed.all(), nl
     a, b = nl.reciprocal_response_a, nl.reciprocal_response_b
-    assert np.allclose(nl.scaled_error, (a - b).abs() / (atol + rtol * b.abs()), rtol=1e-12)
+    allowed = atol + nl.tolerance_rtol * b.abs()
+    assert np.allclose(nl.scaled_error, (a - b).abs() / allowed, rtol=1e-12)
 
     summary = pd.read_csv(campaign_folder / "agreement_summary.csv").set_index(
         ["engine_a", "engine_b"]
@@ -98,16 +103,17 @@ def test_report_of_a_real_sweep(campaign_folder):
 
 def test_perturbed_native_fails_its_tolerance(campaign_folder, tmp_path):
     results = pd.read_csv(campaign_folder / "results.csv")
-    target = results.index[(results.engine == "native") & np.isclose(results.Omega, 1.0)][0]
-    results.loc[target, "reciprocal_response"] *= 1.01
+    target = results.index[(results.engine == "native") & np.isclose(results.Omega, 0.4)][0]
+    results.loc[target, "reciprocal_response"] *= 1.01  # steady there: the pair gates
     results.to_csv(tmp_path / "results.csv", index=False)
     report(tmp_path)
     table = pd.read_csv(tmp_path / "agreement.csv")
     nl = table[(table.engine_a == "native") & (table.engine_b == "linear")]
     failed = nl[~nl.passed]
     assert len(failed) == 1
-    assert np.isclose(failed.Omega.iloc[0], 1.0)
+    assert np.isclose(failed.Omega.iloc[0], 0.4)
     assert failed.scaled_error.iloc[0] > 1
+    assert failed.gates.iloc[0]
     summary = pd.read_csv(tmp_path / "agreement_summary.csv").set_index(["engine_a", "engine_b"])
     assert summary.loc[("native", "linear"), "passed"] == 2
     assert summary.loc[("native", "linear"), "failed"] == 1
@@ -146,8 +152,8 @@ def _onset_rows():
 
 def test_onset_report_from_hand_made_rows(tmp_path):
     pd.DataFrame(_onset_rows()).to_csv(tmp_path / "results.csv", index=False)
-    written = {p.name for p in report(tmp_path)}
-    assert written == RESPONSE_FILES | {"onset.csv", "onset.png"}
+    written = {p.name for p in report(tmp_path)[0]}
+    assert written == (RESPONSE_FILES - {"phase.png"}) | {"onset.csv", "onset.png"}
     for name in ("onset.png", "response.png", "agreement.png"):
         _assert_image(tmp_path / name)
 
@@ -189,7 +195,7 @@ def test_single_omega_absent_engines_and_failures(tmp_path):
     ]  # fmt: skip
     pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
     before = (tmp_path / "results.csv").read_text()
-    assert {p.name for p in report(tmp_path)} == RESPONSE_FILES
+    assert {p.name for p in report(tmp_path)[0]} == RESPONSE_FILES
     assert (tmp_path / "results.csv").read_text() == before
     _assert_image(tmp_path / "response.png")
     summary = pd.read_csv(tmp_path / "agreement_summary.csv").set_index(["engine_a", "engine_b"])
@@ -214,7 +220,10 @@ def test_compare_agreement_keeps_its_signature():
     z = np.linspace(0, 1, 5)
     table = agreement(rows, {"native": z, "lammps": z + 1e-3}, 1e-3)
     assert list(zip(table.engine_a, table.engine_b, strict=True)) == [("native", "lammps")]
-    assert table.passed.iloc[0]
+    assert table.modulus_passed.iloc[0]  # equal R^-1
+    assert not table.phase_passed.iloc[0]  # 0.2 rad apart (wrapped), judged too
+    assert not table.passed.iloc[0]
+    assert table.gates.iloc[0]
     assert table.what_differs.iloc[0]
     assert np.isclose(table.phase_difference_rad.iloc[0], 0.2)
     assert np.isclose(table.trajectory_max_difference_over_A0.iloc[0], 1.0)

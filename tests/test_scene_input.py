@@ -151,7 +151,8 @@ CASES = {
                            args=["--set", "column.nbeads=7"]),
     "set_bare_word_for_number": bad(BASE, {}, (FILE, SET), "drive.Omega", "fast",
                                     args=["--set", "drive.Omega=fast"]),
-    "set_second_form": bad(BASE, {}, (FILE, SET), "drive.Omega", args=["--set", "drive.omega=0.7"]),
+    "set_two_forms": bad(BASE, {}, SET, "drive.Omega", "given with --set drive.omega=0.7",
+                         "two forms", args=["--set", "drive.omega=0.7", "--set", "drive.Omega=1"]),
     "engine_unknown": bad(BASE, {}, ENGINE, "nosuch", args=["--engine", "nosuch"]),
     "compare_bad_value": Case(to_toml(BASE), ("--set", "column.n_beads=-1"), (FILE, SET),
                               ("column.n_beads",), command="compare"),
@@ -175,6 +176,9 @@ GOOD = {
     "wall_bare": Case(to_toml(BASE), ("--set", "drive.kind=wall")),
     "wall_quoted": Case(to_toml(BASE), ("--set", 'drive.kind="wall"')),
     "n_beads_7": Case(to_toml(BASE), ("--set", "column.n_beads=7")),
+    # --set over one form of a quantity replaces the file's other forms (as a campaign's [set])
+    "set_Gamma": Case(to_toml(BASE), ("--set", "drive.Gamma=0.0001")),
+    "set_omega": Case(to_toml(BASE), ("--set", "drive.omega=0.7")),
     "compare": Case(to_toml(BASE), command="compare"),
 }
 
@@ -302,6 +306,27 @@ def test_set_changes_n_beads(outcomes):
     row = _good(outcomes, "n_beads_7")[0][0]
     assert int(row["n_beads"]) == 7
     assert row["status"] == "ok"
+
+
+@pytest.mark.parametrize(
+    ("name", "changes"),
+    [("set_Gamma", {"drive.amplitude": DELETE, "drive.Gamma": 0.0001}),
+     ("set_omega", {"drive.Omega": DELETE, "drive.omega": 0.7})],
+)  # fmt: skip
+def test_set_replaces_the_files_other_form(outcomes, name, changes):
+    """--set drive.Gamma on a scene that gives amplitude: the scene of a file giving Gamma."""
+    from beadcol.engines import scene_from_dict
+
+    row = _good(outcomes, name)[0][0]
+    assert row["status"] == "ok", row["message"]
+    expected = scene_from_dict(edited(BASE, changes), "expected")
+    assert row["scene_id"] == expected.scene_id
+    assert row["scene_id"] != _good(outcomes, "plain")[0][0]["scene_id"]
+    if name == "set_Gamma":
+        assert float(row["Gamma"]) == pytest.approx(0.0001, rel=1e-12)
+        assert float(row["amplitude"]) == expected.drive.amplitude != BASE["drive"]["amplitude"]
+    else:
+        assert float(row["omega"]) == 0.7
 
 
 def test_compare_writes_its_outputs(outcomes):

@@ -93,7 +93,7 @@ def campaign_keys(campaign: Path) -> list[str]:
 
 
 def result_rows(out: Path) -> list[dict]:
-    """results.csv as strings (floats are written with 17 digits: equal strings = equal)."""
+    """results.csv as strings (floats in their shortest exact form: equal strings = equal)."""
     with open(out / "results.csv", newline="") as handle:
         return list(csv.DictReader(handle))
 

@@ -67,7 +67,7 @@ def cmd_run(args) -> int:
     """Run one scene on the engines named; write the rows (and trajectories)."""
     from beadcol import engines
     from beadcol.engines import rows_frame
-    from beadcol.tables import write_table, write_trajectory
+    from beadcol.tables import probe_file, write_table, write_trajectory
 
     for name in args.engine:
         engines.get(name)
@@ -80,9 +80,9 @@ def cmd_run(args) -> int:
     if _campaign_folder(out.parent):
         raise SceneError(f"--out: {out.parent} is a campaign folder (beadcol sweep's); "
                          "give a file elsewhere")  # fmt: skip
-    probe_folder(out.parent, "--out")
+    probe_file(out, "--out")  # a file made and removed there: before the run, not after
     rows, trajectories = _run_engines(scene, args.engine or [engines.names()[0]], out.parent)
-    write_table(out, rows_frame(rows))
+    write_table(out, rows_frame(rows))  # an OSError names out (atomic_write_text)
     for name, (z, dt) in trajectories.items():
         write_trajectory(out.with_name(f"{out.stem}_trajectory_{name}.csv"), z, dt)
     say(f"wrote {out}")
@@ -121,6 +121,8 @@ def _compare(scene, out: Path, names: list[str]) -> int:
     from beadcol.engines import rows_frame
     from beadcol.report.agreement import agreement
     from beadcol.report.figures import scene_response_figure
+    from beadcol.report.verdict import line as verdict_line
+    from beadcol.report.verdict_figures import matrix_figure, trajectory_figure
     from beadcol.tables import write_table, write_trajectory
 
     rows, trajectories = _run_engines(scene, names, out)
@@ -130,12 +132,39 @@ def _compare(scene, out: Path, names: list[str]) -> int:
     for name, (z, dt) in trajectories.items():
         write_trajectory(out / f"trajectory_{name}.csv", z, dt)
     scene_response_figure(scene, rows, out / "response.png")
+    written = ["results.csv", "agreement.csv", "response.png"]
+    if trajectories:
+        trajectory_figure(trajectories, scene.drive.amplitude, out / "trajectories.png")
+        written.append("trajectories.png")
     if len(table):
-        cols = ["engine_a", "engine_b", "relative_difference", "phase_difference_rad",
-                "trajectory_max_difference_over_A0", "what_differs"]  # fmt: skip
-        say(table[cols].to_string(index=False, float_format=lambda x: f"{x:.3g}"))
-    say(f"wrote {out}/results.csv, agreement.csv, response.png")
-    return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
+        matrix_figure(table, out / "matrix.png")
+        written.append("matrix.png")
+        say(_pairs_text(table))
+    say(f"wrote {out}/{', '.join(written)}")
+    gating = table[table.gates] if len(table) else table
+    failing = gating[~gating.passed] if len(table) else table
+    worst = None
+    if len(failing):
+        worst = failing.loc[failing[["scaled_error", "phase_scaled_error"]].max(axis=1).idxmax()]
+        worst = worst.to_dict() | {"case": scene.scene_id}
+    say(verdict_line(len(failing), len(gating), worst))
+    failed_rows = any(r["status"] != "ok" for r in rows)
+    return EXIT_CHECK if failed_rows or len(failing) else EXIT_OK
+
+
+def _pairs_text(table) -> str:
+    """Return the agreement of each pair, one line each: the numbers against their tolerances."""
+    lines = [f"{'pair':<34} {'relation':<22} {'rel. diff':>10} {'x tol':>8} "
+             f"{'phase rad':>10} {'x tol':>8}  verdict"]  # fmt: skip
+    for _, r in table.iterrows():
+        verdict = ("pass" if r.passed else "FAIL") if r.gates else (
+            "informs" + ("" if r.passed else " (outside)"))  # fmt: skip
+        lines.append(
+            f"{r.engine_a + ' vs ' + r.engine_b:<34} {r.relation:<22} "
+            f"{r.relative_difference:>10.2e} {r.scaled_error:>8.2g} "
+            f"{r.phase_difference_rad:>10.2e} {r.phase_scaled_error:>8.2g}  {verdict}"
+        )
+    return "\n".join(lines)
 
 
 def cmd_sweep(args) -> int:
@@ -147,7 +176,8 @@ def cmd_sweep(args) -> int:
     rows = sweep(campaign, args.out, args.workers, args.scheduler, args.retry_failed,
                  new_versions=args.new_versions)  # fmt: skip
     failed = sum(r["status"] != "ok" for r in rows)
-    say(f"{len(rows)} cases, {failed} failed: wrote {Path(args.out) / 'results.csv'}")
+    say(f"{len(rows)} cases, {failed} failed runs: wrote {Path(args.out) / 'results.csv'} "
+        f"(the verdict: beadcol report {args.out})")  # fmt: skip
     return EXIT_CHECK if failed else EXIT_OK
 
 
@@ -194,6 +224,14 @@ def cmd_regress(args) -> int:
         return EXIT_OK
     table = compare(baseline, rows, args.against)
     write_table(out / "regression.csv", table)
+    from beadcol.report import verdict, versions_of
+
+    summary = verdict.regression_summary(table, reference, versions_of(out), campaign.name,
+                                         str(out))  # fmt: skip
+    verdict.write(out, summary, verdict.regression_junit(table, campaign.name))
+    from beadcol.report.verdict_figures import regression_figure
+
+    regression_figure(table, out / "regression.png")
     versions = sorted({str(v) for v in baseline.reference_version})
     now = args.against or reference
     current = sorted({str(r["engine_version"]) for r in rows if r["engine"] == now})
@@ -214,7 +252,12 @@ def cmd_check(args) -> int:
     """Verify a campaign folder; one line per problem."""
     from beadcol.report.check import check_folder
 
-    problems, summary = check_folder(Path(args.folder), args.campaign and Path(args.campaign))
+    if args.rerun is not None and args.rerun < 1:
+        raise SceneError(f"--rerun: must be at least 1 case, got {args.rerun}")
+    if args.seed is not None and not args.rerun:
+        raise SceneError("--seed: chooses the cases of --rerun; give --rerun K with it")
+    problems, summary = check_folder(Path(args.folder), args.campaign and Path(args.campaign),
+                                     args.rerun or 0, args.seed, args.case, say)  # fmt: skip
     for line in problems:
         say(f"PROBLEM: {line}")
     say(summary)
@@ -222,21 +265,41 @@ def cmd_check(args) -> int:
 
 
 def cmd_report(args) -> int:
-    """Write the report's tables and figures of a campaign folder."""
+    """Write the report's verdict, tables and figures of a campaign folder; exit 1 on FAIL."""
     from beadcol.report import report
 
-    for path in report(args.folder):
+    written, summary = report(args.folder)
+    for path in written:
         say(f"wrote {path}")
-    return EXIT_OK
+    say(summary["line"])
+    return EXIT_CHECK if summary["verdict"] == "fail" else EXIT_OK
 
 
 STUDIES = ("precision", "stability", "speed", "collisions", "laws", "workprecision", "estimates")
+# Wall time (s) of each study on 2 cores, (full, --quick), what `beadcol bench` says before it
+# starts: the README's figures (precision, stability, workprecision, estimates in full;
+# stability, workprecision quick), the others timed as `beadcol bench [--quick] --only NAME`
+# on 2 shared cores (load 3 to 6; start-up and warm numba caches included).
+STUDY_SECONDS = {"precision": (540, 13), "stability": (420, 8), "speed": (500, 40),
+                 "collisions": (12, 9), "laws": (10, 8), "workprecision": (75, 40),
+                 "estimates": (480, 260)}  # fmt: skip
 
 
 def cmd_bench(args) -> int:
     """Run the studies (precision ... workprecision, estimates) into --out."""
     out = Path(args.out)
     probe_folder(out, "--out")
+    if not args.only:  # how long, before it starts
+
+        def about(seconds: float) -> str:
+            minutes = seconds / 60
+            return f"about {seconds:.0f} s" if seconds < 120 else f"about {minutes:.0f} minutes"
+
+        full, quick = (sum(t[i] for t in STUDY_SECONDS.values()) for i in (0, 1))
+        this, other = (about(quick), f"in full: {about(full)}") if args.quick else (
+            about(full), f"--quick: {about(quick)}")  # fmt: skip
+        say(f"running {len(STUDIES)} studies{' (--quick)' if args.quick else ''}: "
+            f"{', '.join(STUDIES)}; {this} on 2 cores ({other}); --only NAME runs one")  # fmt: skip
     for study in args.only or STUDIES:
         say(f"--- {study} ---")
         if study == "precision":
@@ -286,6 +349,8 @@ def cmd_info(args) -> int:
             continue
         if why:
             say(f"{name:>8}: unavailable: {why}")
+            if getattr(cls, "command_text", None) and cls.command_text():  # which one failed
+                say(f"{'':>10}runs: {cls.command_text()}")
             missing += 1
             continue
         version = cls.version()
@@ -323,10 +388,17 @@ def _execution(p) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of every command."""
+    from beadcol import __version__
+
     parser = _Parser(prog="beadcol", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"beadcol {__version__}")
     parser.add_argument(
         "--engines", metavar="FILE", help="an engines file naming more engines (LAMMPS executables)"
     )
+    parser.add_argument("--no-progress", action="store_true", help="draw no progress bars "
+                        "(they are off anyway when standard error is not a terminal)")  # fmt: skip
+    parser.add_argument("--debug", action="store_true",
+                        help="an internal error prints its traceback, then its line")  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     p = sub.add_parser("run", help="run one scene on one or more engines")
     p.add_argument("scene", help="a scene file, or the name of a shipped scene")
@@ -352,6 +424,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("folder")
     p.add_argument("--campaign", help="the campaign file (default: DIR/campaign.toml; give it "
                    "when its scene path is relative to where the campaign file lives)")  # fmt: skip
+    p.add_argument("--rerun", type=int, metavar="K", help="rerun K cases in a temporary folder "
+                   "and compare them with their stored rows (the --case ones, then at "
+                   "random)")  # fmt: skip
+    p.add_argument("--seed", type=int, metavar="S", help="with --rerun: the seed of the random "
+                   "choice (printed when not given)")  # fmt: skip
+    p.add_argument("--case", action="append", default=[], metavar="KEY",
+                   help="rerun this case (its key, the name of cases/KEY.json; "
+                   "repeatable)")  # fmt: skip
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("report", help="tables (CSV) and figures (PNG) from a campaign folder")
     p.add_argument("folder")
@@ -385,7 +465,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; every failure ends as one line on standard error and an exit code."""
+    from beadcol.model.progress import ENV, stderr_is_terminal
+
     args = build_parser().parse_args(argv)
+    if args.no_progress:  # one decision, inherited by the worker processes
+        os.environ[ENV] = "0"
+    elif os.environ.get(ENV, "").strip() not in ("0", "1"):
+        os.environ[ENV] = "1" if stderr_is_terminal() else "0"
     try:
         if args.engines:
             _engines_file(args.engines)
@@ -399,7 +485,11 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(str(err), EXIT_CHECK)
     except KeyboardInterrupt:
         return _fail("interrupted; finished cases are kept (rerun to resume)", EXIT_INTERRUPTED)
-    except Exception as err:  # noqa: BLE001 - never a traceback
+    except Exception as err:  # noqa: BLE001 - a traceback only with --debug
+        if args.debug:
+            import traceback
+
+            traceback.print_exc(file=sys.stderr)
         return _fail(f"internal error: {type(err).__name__}: {err}", EXIT_CHECK)
 
 

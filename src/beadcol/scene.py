@@ -260,14 +260,25 @@ def load_scene(
     path: str | Path, overrides: Sequence[str] = (), sections: Sequence[OptionSection] = (),
     source: str | None = None,
 ) -> Scene:  # fmt: skip
-    """Read, override and validate a scene file (source: its name in rows and messages)."""
+    """Read, override and validate a scene file (source: its name in rows and messages).
+
+    An override of one form of a quantity replaces the file's other forms (``--set
+    drive.Gamma=0.5`` on a scene that gives ``amplitude``), as a campaign's ``[set]`` does;
+    two overrides of one quantity in different forms are refused.
+    """
     source = str(path) if source is None else source
     data = read_toml(path, source)
-    given = {}
+    given: dict[str, str] = {}
     for text in overrides:
         section, key, value = parse_override(text)
-        apply_setting(data, f"{section}.{key}", value, f"--set {text}", sections=sections)
-        given[f"{section}.{key}"] = text
+        dotted = f"{section}.{key}"
+        for other in _other_forms(section, key):
+            if other in given:
+                raise SceneError(f"--set {text}: {dotted}: given with --set {given[other]} "
+                                 "(two forms of one quantity)", dotted)  # fmt: skip
+        apply_setting(data, dotted, value, f"--set {text}", replace_forms=True,
+                      sections=sections)  # fmt: skip
+        given[dotted] = text
     try:
         return scene_from_dict(data, source, sections)
     except SceneError as err:
@@ -275,6 +286,14 @@ def load_scene(
             message = str(err).replace(f"{source}: ", f"--set {given[err.key]}: ", 1)
             raise SceneError(message, err.key) from None
         raise
+
+
+def _other_forms(section: str, name: str) -> list[str]:
+    """Return the dotted keys of the other forms of the quantity section.name (none: [])."""
+    for forms in ALTERNATIVES:
+        if name in forms:
+            return [f"{section}.{other}" for other in forms if other != name]
+    return []
 
 
 def scene_from_dict(data: dict, source: str = "<scene>",
@@ -309,10 +328,17 @@ def scene_from_dict(data: dict, source: str = "<scene>",
     _in_range(drv, frequency, lambda: (drive.omega, drive.period, drive.omega**2))
     _in_range(drv, drv.one_of(("amplitude", "Gamma")),
               lambda: (drive.amplitude, drive.Gamma(column.gravity)))  # fmt: skip
-    xi0 = column.rest_overlaps(drive.kind)[0]
-    if xi0 >= column.radius:
-        law_reader.fail(law_key, f"too soft: the bottom rest overlap "
-                 f"{xi0:.6g} m is not below the bead radius {column.radius:.6g} m")  # fmt: skip
+    xi = column.rest_overlaps(drive.kind)  # with a wall drive, contact 0 is the wall's
+    wall = drive.kind == "wall"
+    if wall and xi[0] >= column.radius:  # named at the wall's own key, when it has one
+        wall_key = next((k for k in ("wall_k_n", "wall_young", "wall_poisson")
+                         if contact is not None and contact.has(k)), law_key)  # fmt: skip
+        law_reader.fail(wall_key, f"too soft: the wall's rest overlap {xi[0]:.6g} m is not "
+                        f"below the bead radius {column.radius:.6g} m")  # fmt: skip
+    bottom = xi[1:] if wall else xi  # the pairs; the lowest carries the most
+    if bottom.size and bottom[0] >= column.radius:
+        law_reader.fail(law_key, f"too soft: the bottom rest overlap {bottom[0]:.6g} m is not "
+                        f"below the bead radius {column.radius:.6g} m")  # fmt: skip
     transient = run.number("transient_periods", 20.0, nonnegative=True)
     periods = run.number("periods", 20.0, positive=True)
     if mea.boolean("response", True) and not (periods >= 1 and periods.is_integer()):

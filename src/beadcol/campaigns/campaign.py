@@ -8,21 +8,27 @@ import itertools
 import json
 import math
 import re
+import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from beadcol import engines as registry
-from beadcol.scene import ALTERNATIVES, SceneError, apply_setting, read_toml
+from beadcol.engines.tolerance import RELATIONS
+from beadcol.model.progress import bars_allowed
+from beadcol.scene import ALTERNATIVES, SceneError, apply_setting, read_toml, scene_from_dict
 from beadcol.shipped import locate
 
 KINDS = ("response", "onset")
-SECTIONS = {"campaign", "set", "axis", "only", "onset"}
+SECTIONS = {"campaign", "set", "axis", "only", "onset", "verdict"}
 CAMPAIGN_KEYS = {"name", "description", "scene", "engines", "kind", "max_cases"}
 AXIS_KEYS = {"key", "values", "start", "stop", "num", "spacing"}
 ONSET_KEYS = {"tolerance"}
+VERDICT_KEYS = {"gating"}
 MAX_CASES = 10_000  # larger grids are refused unless campaign.max_cases allows them
+MIN_ONSET_TOLERANCE = 1e-15  # ~5 doubles' spacing (2.2e-16 relative): the narrowest bracket
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")  # a campaign name is a folder name
 
 
@@ -49,6 +55,7 @@ class Campaign:
     cases: list[CaseSpec] = field(default_factory=list)
     source: str = ""
     text: str = ""
+    gating: tuple[str, ...] = RELATIONS  # the classes of comparison that gate the verdict
 
 
 def _fail(source: str, where: str, what: str):
@@ -161,12 +168,7 @@ def load_campaign(path: str | Path, engines: list[str] | None = None) -> Campaig
     kind = head.get("kind", "response")
     if kind not in KINDS:
         _fail(source, "campaign.kind", f"must be one of {KINDS}, got {kind!r}")
-    engines = engines or head.get("engines", registry.names()[:1])
-    known = registry.names()
-    if (not isinstance(engines, list) or not engines
-            or any(not isinstance(e, str) or e not in known for e in engines)):  # fmt: skip
-        _fail(source, "campaign.engines",
-              f"must be a list of engines from {', '.join(known)}, got {engines!r}")  # fmt: skip
+    engines = _engine_names(source, engines or head.get("engines", registry.names()[:1]))
     for i, engine in enumerate(engines):
         if engine in engines[:i]:
             _fail(source, "campaign.engines", f"{engine!r} is listed twice")
@@ -177,12 +179,13 @@ def load_campaign(path: str | Path, engines: list[str] | None = None) -> Campaig
         _fail(source, "campaign.scene", "missing: the base scene file")
     if not isinstance(head["scene"], str):
         _fail(source, "campaign.scene", "must be the path of a scene file (a string)")
-    for section in ("set", "only", "onset"):
+    for section in ("set", "only", "onset", "verdict"):
         if not isinstance(data.get(section, {}), dict):
             _fail(source, f"[{section}]", "must be a table")
     if not isinstance(data.get("axis", []), list):
         _fail(source, "[[axis]]", "must be an array of tables")
     tolerance = _onset_tolerance(source, kind, data.get("onset"))
+    gating = _gating(source, data.get("verdict", {}))
     try:
         base_path, base_source = locate("scene", head["scene"], Path(path).parent)
         base = read_toml(base_path, base_source)
@@ -195,6 +198,13 @@ def load_campaign(path: str | Path, engines: list[str] | None = None) -> Campaig
         apply_setting(base, key, value, f"{source}: set", replace_forms=True, sections=sections)
     axes = [_axis_values(source, i, a) for i, a in enumerate(data.get("axis", []))]
     _one_form_each(source, "axis", [k for k, _ in axes])
+    swept = {_form(k) or k: k for k, _ in axes}
+    for key in settings:  # the axis would replace it at every point: silently ignored
+        axis = swept.get(_form(key) or key)
+        if axis:
+            what = "sweeps it" if axis == key else "sweeps another form of it"
+            _fail(source, f"set {key}", f"axis {axis} {what}, and would override it at every "
+                  "point: drop one of them")  # fmt: skip
     if kind == "onset":
         for key, _ in axes:
             if _form(key) and key.startswith("drive.") and "Gamma" in _form(key)[1]:
@@ -204,39 +214,95 @@ def load_campaign(path: str | Path, engines: list[str] | None = None) -> Campaig
         _fail(source, "[[axis]]", f"the grid has {size} cases, above campaign.max_cases = "
               f"{max_cases}: raise it if that many are meant")  # fmt: skip
     only = _only(source, data.get("only", {}), engines, dict(axes))
-    campaign = Campaign(name, kind, engines, axes, source=source, text=_text(path))
+    campaign = Campaign(name, kind, engines, axes, source=source, text=_text(path),
+                        gating=gating)  # fmt: skip
     keys = [k for k, _ in axes]
     labels: dict[str, str] = {}
+    paths = {engine: registry.path_of(engine) for engine in engines}
+    points = math.prod(len(values) for _, values in axes)
+    bar = _Progress(source, points)
     for point in itertools.product(*(values for _, values in axes)):
+        bar.update()
         coords = dict(zip(keys, point, strict=True))
         label = " ".join(f"{k}={v}" for k, v in coords.items()) or "base"
-        scene_data = copy.deepcopy(base)
+        scene_data = _copy(base)
         for key, value in coords.items():
             apply_setting(scene_data, key, value, f"{source}: axis {key}", replace_forms=True,
                           sections=sections)  # fmt: skip
-        try:
-            scene = registry.scene_from_dict(copy.deepcopy(scene_data), base_source)
+        try:  # the validation reads scene_data, never changes it: no copy of it
+            scene = scene_from_dict(scene_data, base_source, sections)
         except SceneError as err:
+            bar.close()
             raise SceneError(f"{source}: case {label}: {err}") from None
+        if kind == "onset":
+            resolved = scene.resolved()
+            resolved.pop("drive.amplitude")
+        else:
+            scene_id = scene.scene_id  # a hash of the resolved scene: once per point
         for engine in engines:
             subset = only.get(engine, {})
             if not all(_member(coords[k], v) for k, v in subset.items()):
                 continue
             if kind == "onset":
-                resolved = scene.resolved()
-                resolved.pop("drive.amplitude")
                 key = f"onset-{_digest([resolved, engine, tolerance])}-{engine}"
             else:
-                key = f"{scene.scene_id}-{engine}"
+                key = f"{scene_id}-{engine}"
             if key in labels:
+                bar.close()
                 _fail(source, f"case {label}", f"is the same {engine} case as {labels[key]}")
             labels[key] = label
             campaign.cases.append(
-                CaseSpec(key, label, registry.path_of(engine), scene_data, base_source, tolerance)
+                CaseSpec(key, label, paths[engine], scene_data, base_source, tolerance)
             )
+    bar.close()
     if not campaign.cases:
         _fail(source, "[campaign]", "defines no case")
     return campaign
+
+
+PROGRESS_AFTER_S = 2.0  # a grid still being built after this long says so
+
+
+class _Progress:
+    """How far the grid's expansion is: a progress bar, or (no bars) one line, once slow.
+
+    Each point's scene is validated (a few ms), so 100,000 points take minutes; a grid
+    built within ``PROGRESS_AFTER_S`` shows nothing.
+    """
+
+    def __init__(self, source: str, points: int):
+        from tqdm import tqdm
+
+        self.source, self.points, self.done, self.said = source, points, 0, False
+        self.start = time.perf_counter()
+        self.bar = tqdm(total=points, unit="point", desc=f"{Path(source).name}: grid",
+                        delay=PROGRESS_AFTER_S, disable=not bars_allowed(), file=sys.stderr,
+                        leave=False)  # fmt: skip
+
+    def update(self) -> None:
+        self.done += 1
+        self.bar.update()
+        if self.said or not self.bar.disable:
+            return
+        elapsed = time.perf_counter() - self.start
+        if elapsed >= PROGRESS_AFTER_S:
+            self.said = True
+            left = elapsed / self.done * (self.points - self.done)
+            print(f"beadcol: {self.source}: building and validating {self.points} grid points "
+                  f"({self.done} in {elapsed:.0f} s, about {left:.0f} s to go)",
+                  file=sys.stderr, flush=True)  # fmt: skip
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _copy(base: dict) -> dict:
+    """Return a copy of a scene's sections that ``apply_setting`` may change (scalars shared)."""
+    return {
+        name: {k: copy.deepcopy(v) if isinstance(v, dict | list) else v for k, v in table.items()}
+        if isinstance(table, dict) else copy.deepcopy(table)
+        for name, table in base.items()
+    }  # fmt: skip
 
 
 def _text(path) -> str:
@@ -260,7 +326,51 @@ def _onset_tolerance(source: str, kind: str, table) -> float | None:
         or not (0 < tolerance < 0.5)
     ):
         _fail(source, "onset.tolerance", "must be a number between 0 and 0.5")
+    if tolerance < MIN_ONSET_TOLERANCE:
+        _fail(source, "onset.tolerance", f"must be at least {MIN_ONSET_TOLERANCE:g}, got "
+              f"{tolerance!r}: doubles next to each other differ by 2.2e-16 relative, so no "
+              "bracket of Gamma_c is narrower")  # fmt: skip
     return float(tolerance)
+
+
+def _engine_names(source: str, engines) -> list[str]:
+    """campaign.engines: names, or "module:Class" of an engine class (taken by its name)."""
+    if isinstance(engines, list):
+        for i, engine in enumerate(engines):
+            if isinstance(engine, str) and ":" in engine:
+                try:
+                    engines[i] = registry.get(engine).name
+                except SceneError as err:
+                    _fail(source, "campaign.engines", str(err))
+    known = registry.names()
+    if (not isinstance(engines, list) or not engines
+            or any(not isinstance(e, str) or e not in known for e in engines)):  # fmt: skip
+        _fail(source, "campaign.engines",
+              f"must be a list of engines from {', '.join(known)}, got {engines!r}")  # fmt: skip
+    return engines
+
+
+def _gating(source: str, table: dict) -> tuple[str, ...]:
+    """[verdict] gating: the classes of comparison that gate (default: every class)."""
+    for key in table:
+        if key not in VERDICT_KEYS:
+            _fail(source, f"verdict.{key}", f"unknown key (allowed: {', '.join(VERDICT_KEYS)})")
+    gating = table.get("gating", list(RELATIONS))
+    if not isinstance(gating, list) or any(g not in RELATIONS for g in gating):
+        _fail(source, "verdict.gating", "must be a list of classes from "
+              f"{', '.join(map(repr, RELATIONS))}, got {gating!r}")  # fmt: skip
+    if len(set(gating)) < len(gating):
+        _fail(source, "verdict.gating", "lists a class twice")
+    return tuple(gating)
+
+
+def verdict_gating(path: str | Path) -> tuple[str, ...]:
+    """Return the ``[verdict] gating`` of a campaign file alone (its other sections not checked)."""
+    data = read_toml(path)
+    table = data.get("verdict", {})
+    if not isinstance(table, dict):
+        _fail(str(path), "[verdict]", "must be a table")
+    return _gating(str(path), table)
 
 
 def _only(source: str, only: dict, engines: list[str], axes: dict) -> dict:

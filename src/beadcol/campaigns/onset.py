@@ -20,7 +20,9 @@ def bisect_onset(
     """Bracket [lo, hi] of the critical Gamma, narrowed until hi - lo <= tol * hi.
 
     ``separates(Gamma)`` runs a scene at that Gamma and says whether the top bead separated;
-    it must be False at lo and True at hi (checked unless check is False).
+    it must be False at lo and True at hi (checked unless check is False). The bisection
+    also stops when the bracket cannot shrink: lo and hi adjacent doubles, whose midpoint
+    is one of them (a tol below the doubles' spacing would otherwise never end).
     """
     if check and separates(lo):
         raise ValueError(f"the top bead already separates at the lower bracket Gamma = {lo:g}")
@@ -28,6 +30,8 @@ def bisect_onset(
         raise ValueError(f"the top bead does not separate at the upper bracket Gamma = {hi:g}")
     while hi - lo > tol * hi:
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:  # adjacent doubles: no narrower bracket exists
+            break
         if separates(mid):
             hi = mid
         else:

@@ -71,7 +71,7 @@ def make_baseline(rows: list[dict], reference: str) -> pd.DataFrame:
 def read_baseline(path, source: str) -> pd.DataFrame:
     """Read a baseline CSV and check it before anything runs (SceneError naming the file)."""
     try:
-        baseline = pd.read_csv(path)
+        baseline = pd.read_csv(path, dtype={"scene_id": str})  # "1234e567..." is no number
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
         raise SceneError(f"{source}: cannot read the baseline: {err}") from None
     need = [*REQUIRED, "reference_engine", "reference_version"]
@@ -95,17 +95,19 @@ def compare(baseline: pd.DataFrame, rows: list[dict], against: str | None = None
     """Compare: one line per baseline entry and quantity: baseline, now, moved or not.
 
     against: an engine whose rows stand for the baseline's reference engine (another build
-    of the same code, checked against the reference's values).
+    of the same code, checked against the reference's values). The lines name the engine
+    that ran: ``against`` on the reference's entries, each entry's own engine otherwise.
     """
     reference = str(baseline.reference_engine.iloc[0])
     now = {(r["case"], reference if r["engine"] == against else r["engine"]): r for r in rows}
     out = []
     for _, base in baseline.iterrows():
         row = now.get((base.case, base.engine))
+        ran = against if against and base.engine == reference else base.engine
         checks = [(col, base[col], base[f"{col}_rtol"], base[f"{col}_atol"]) for col in CHECKED]
         checks.append(("separated", bool(base.separated), 0.0, 0.0))
         for col, ref, rtol, atol in checks:
-            entry = {"case": base.case, "engine": base.engine, "quantity": col,
+            entry = {"case": base.case, "engine": ran, "quantity": col,
                      "baseline": ref, "rtol": rtol, "atol": atol}  # fmt: skip
             if row is None or row["status"] != "ok":
                 reason = "missing" if row is None else f"failed: {row['message']}"

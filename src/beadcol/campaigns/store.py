@@ -1,21 +1,27 @@
 """A campaign's results folder: verified case files, one writer at a time, provenance.
 
 ``DIR/cases/KEY.json`` holds the row of one finished case and its digest, written
-atomically; a file that does not prove to be the result of its key (its key, case, engine and
-scene id, every column of the right type, the digest of its content) is set aside into
-``DIR/rejected/`` and its case runs again. ``DIR/.beadcol.lock`` is an advisory lock
-(``flock``) held by the one process writing the folder, released when it exits or dies.
+atomically; a file that is not plainly the result of its key (a regular file; its key,
+case, engine and scene id, every column of the right type, the digest of its content) is
+set aside into ``DIR/rejected/`` and its case runs again. The digest catches accidents (a
+truncated or damaged file, a stray edit), not a person who recomputes it: ``beadcol check
+--rerun`` reruns cases to catch that. A folder holding a symbolic link, or something other
+than a file where the store reads one, is refused before anything is written (``safe``).
+``DIR/.beadcol.lock`` is an advisory lock (``flock``) held by the one process writing the
+folder, released when it exits or dies.
 ``DIR/versions.json`` holds the versions that made the cases; resuming under others is
 refused unless asked for.
 """
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import hashlib
 import json
 import os
 import socket
+import stat
 import sys
 import time
 from pathlib import Path
@@ -29,6 +35,90 @@ from beadcol.tables import atomic_write_text
 LOCK_NAME = ".beadcol.lock"
 # Files and folders a campaign folder may hold besides its cases.
 CAMPAIGN_FILES = {"campaign.toml", "versions.json", "cases", "runs", "rejected", LOCK_NAME}
+FOLDERS = ("cases", "runs", "rejected")  # the store's own folders
+# The files of a campaign folder that beadcol reads (sweep, check, report): regular files only.
+READ_FILES = ("campaign.toml", "versions.json", "results.csv", "agreement.csv", LOCK_NAME)
+KINDS = {stat.S_IFIFO: "a FIFO", stat.S_IFSOCK: "a socket", stat.S_IFCHR: "a character device",
+         stat.S_IFBLK: "a block device", stat.S_IFDIR: "a folder",
+         stat.S_IFLNK: "a symbolic link"}  # fmt: skip
+
+
+class NotRegular(OSError):
+    """A path where a regular file is due holds something else (str(): what it is)."""
+
+
+def kind_of(mode: int) -> str:
+    """Return what a file of this st_mode is, in words ('a FIFO', 'a regular file')."""
+    return KINDS.get(stat.S_IFMT(mode), "a regular file" if stat.S_ISREG(mode) else "not a file")
+
+
+def read_regular(path: str | Path) -> bytes:
+    """Return the bytes of a regular file; NotRegular for anything else, never opened to read.
+
+    Checked with ``lstat`` before it is opened, then opened without following a link and
+    without blocking (a FIFO put in its place since returns at once) and checked again with
+    ``fstat`` on what was opened: no race between the check and the read.
+    """
+    mode = os.lstat(path).st_mode
+    if not stat.S_ISREG(mode):
+        raise NotRegular(0, kind_of(mode), str(path))
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_NOCTTY)
+    except OSError as err:  # replaced since: a link (ELOOP), a socket (ENXIO)
+        if err.errno in (errno.ELOOP, errno.ENXIO):
+            raise NotRegular(err.errno, kind_of(os.lstat(path).st_mode), str(path)) from None
+        raise
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            raise NotRegular(0, kind_of(mode), str(path))
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb", closefd=False) as handle:
+            return handle.read()
+    finally:
+        os.close(fd)
+
+
+def safe(root: str | Path, again: str = "give another folder") -> None:
+    """Refuse a results folder beadcol could be led out of, or hang on (SceneError, one line).
+
+    Refused: any symbolic link among the folder's entries, in ``cases/`` and ``rejected/``,
+    or anywhere under ``runs/`` (the folder itself may be one); ``cases``, ``runs`` or
+    ``rejected`` that is not a folder; one of ``READ_FILES`` that is not a regular file. The
+    store never makes a link: one is always someone else's, and where it leads (outside the
+    folder, or to another case file inside it) changes what beadcol reads and writes.
+    """
+    root = Path(root)
+    if not root.is_dir():
+        return
+    for entry in _entries(root):
+        name = os.path.relpath(entry.path, root)
+        if entry.is_symlink():
+            target = os.readlink(entry.path)
+            raise SceneError(f"{root}: {name} is a symbolic link (to {target}); a results "
+                             "folder holds none: replace it by what it points to, or "
+                             f"{again}")  # fmt: skip
+        if name in FOLDERS and not entry.is_dir(follow_symlinks=False):
+            what = kind_of(entry.stat(follow_symlinks=False).st_mode)
+            raise SceneError(f"{root}: {name} is {what}, not a folder; remove it, or {again}")
+        if name in READ_FILES and not entry.is_file(follow_symlinks=False):
+            what = kind_of(entry.stat(follow_symlinks=False).st_mode)
+            raise SceneError(f"{root}: {name} is {what}, not a regular file; remove it, or "
+                             f"{again}")  # fmt: skip
+
+
+def _entries(root: Path):
+    """Yield the folder's own entries, then every entry of its cases/, rejected/, runs/ trees."""
+    with os.scandir(root) as top:
+        entries = list(top)
+    yield from entries
+    stack = [e.path for e in entries if e.name in FOLDERS and e.is_dir(follow_symlinks=False)]
+    while stack:
+        with os.scandir(stack.pop()) as inside:
+            for entry in inside:
+                yield entry
+                if entry.is_dir(follow_symlinks=False):
+                    stack.append(entry.path)
 
 
 class FolderLock:
@@ -84,7 +174,8 @@ class Store:
         self.rejected = self.root / "rejected"
 
     def check(self, campaign: Campaign) -> None:
-        """Refuse a folder of another campaign, or of files that are not a campaign's."""
+        """Refuse a folder of another campaign, of files that are not a campaign's, or unsafe."""
+        safe(self.root, "give another --out")
         recorded = self.root / "campaign.toml"
         if self.root.is_dir() and not recorded.exists():
             foreign = sorted(p.name for p in self.root.iterdir() if p.name not in CAMPAIGN_FILES)
@@ -114,11 +205,8 @@ class Store:
         if not path.exists():
             atomic_write_text(path, json.dumps(now, indent=2) + "\n")
             return
-        try:
-            made = json.loads(_read(path))
-        except (json.JSONDecodeError, UnicodeDecodeError) as err:
-            raise SceneError(f"{path}: not a versions file: {err}") from None
-        sets = [made] + made.get("later", []) if isinstance(made, dict) else [{}]
+        made = read_versions(path)
+        sets = [made] + made.get("later", [])
         if any(_same(s, now) for s in sets):
             return
         if not new_versions:
@@ -137,22 +225,43 @@ class Store:
         expected = {c.key: c for c in cases}
         out = {}
         for path in sorted(self.cases.glob("*.json")):
-            why = self.verify(path, expected.get(path.stem))
+            why, row = self.verified(path, expected.get(path.stem))
             if why:
                 self.set_aside(path, why, say, path.stem in expected)
             else:
-                out[path.stem] = json.loads(path.read_bytes().decode("utf-8"))
+                out[path.stem] = row
         return out
 
-    @staticmethod
-    def verify(path: Path, case: CaseSpec | None) -> str:
+    @classmethod
+    def verify(cls, path: Path, case: CaseSpec | None) -> str:
         """Return why a case file is not the result of its case ('' when it is)."""
-        if case is None:
-            return "not a case of this campaign"
+        return cls.verified(path, case)[0]
+
+    @staticmethod
+    def verified(path: Path, case: CaseSpec | None) -> tuple[str, dict | None]:
+        """Return (why a case file is not its case's result, or '', and its row when it is).
+
+        A path that is not a regular file (a FIFO, a socket, a device, a folder) is never
+        opened to read: that is its why.
+        """
         try:
-            row = json.loads(path.read_bytes().decode("utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-            return f"unreadable ({type(err).__name__})"
+            data = read_regular(path)
+        except NotRegular as err:
+            return f"not a regular file: {err.strerror}", None
+        except OSError as err:
+            return f"unreadable ({err.strerror or type(err).__name__})", None
+        if case is None:
+            return "not a case of this campaign", None
+        try:
+            row = json.loads(data.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as err:
+            return f"unreadable ({type(err).__name__})", None
+        why = Store._check(row, case)
+        return why, (None if why else row)
+
+    @staticmethod
+    def _check(row, case: CaseSpec) -> str:
+        """Why a parsed case file is not the result of its case ('' when it is)."""
         why = check_row(row)
         if why:
             return why
@@ -192,7 +301,42 @@ def digest(row: dict) -> str:
 
 
 def _read(path: Path) -> str:
-    return path.read_bytes().decode("utf-8", errors="replace")
+    try:
+        return read_regular(path).decode("utf-8", errors="replace")
+    except NotRegular as err:
+        raise SceneError(f"{path}: {err.strerror}, not a regular file") from None
+
+
+def read_versions(path: Path) -> dict:
+    """Return a ``versions.json``, its shape checked (SceneError naming the file and key).
+
+    A JSON object of version texts (``"numpy": "2.4.6"``), and ``later``, a list of such
+    objects, when versions were added (``--new-versions``).
+    """
+    try:
+        made = json.loads(_read(path))
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise SceneError(f"{path}: not a versions file: {err}") from None
+    if not isinstance(made, dict):
+        raise SceneError(f"{path}: not a versions file: a JSON object of versions is due, "
+                         f"got {_kind(made)}")  # fmt: skip
+    later = made.get("later", [])
+    if not isinstance(later, list):
+        raise SceneError(f"{path}: later: a list of version sets is due, got {_kind(later)}")
+    for where, found in [("", made), *((f"later[{i}]", s) for i, s in enumerate(later))]:
+        if not isinstance(found, dict):
+            raise SceneError(f"{path}: {where}: a JSON object of versions is due, got "
+                             f"{_kind(found)}")  # fmt: skip
+        for key, value in found.items():
+            if not isinstance(value, str) and (key, where) != ("later", ""):
+                raise SceneError(f"{path}: {where + '.' if where else ''}{key}: a version (a "
+                                 f"string) is due, got {_kind(value)}")  # fmt: skip
+    return made
+
+
+def _kind(value) -> str:
+    text = json.dumps(value)
+    return f"{type(value).__name__} {text if len(text) <= 40 else text[:37] + '...'}"
 
 
 def _same(a: dict, b: dict) -> bool:
@@ -202,11 +346,6 @@ def _same(a: dict, b: dict) -> bool:
 def versions(used: list[str] = ()) -> dict:
     """Return the versions a result depends on: Python, packages, the engines used."""
     out = json.loads(package_versions())
-    for name in used:
-        try:
-            cls = engines.get(name)
-            why = cls.unavailable()
-            out[f"engine {cls.name}"] = f"unavailable: {why}" if why else cls.version()
-        except Exception as err:  # noqa: BLE001 - recorded, not fatal
-            out[f"engine {name}"] = f"unavailable: {err}"
+    for name in used:  # the version (or why not, with the probe's version), the command
+        out.update(engines.recorded(name))
     return out

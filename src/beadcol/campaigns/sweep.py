@@ -2,17 +2,26 @@
 
 Workers die with the process that started them (``PR_SET_PDEATHSIG`` on Linux) and ignore
 Ctrl-C, which the main process handles; only the main process writes the results folder.
+Every case carries the engines file of the main process (its path and text), so that
+workers that did not inherit its environment (Dask's) know its engines; a lost Dask
+scheduler stops the sweep with one line, the finished cases kept.
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import ctypes
+import hashlib
+import logging
 import multiprocessing
 import os
+import shutil
 import signal
 import sys
+import tempfile
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import CancelledError, Executor, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -20,8 +29,10 @@ from beadcol import engines
 from beadcol.campaigns.campaign import Campaign, CaseSpec
 from beadcol.campaigns.store import FolderLock, Store
 from beadcol.engines.external import ExternalCode
+from beadcol.engines.registry import ENGINES_FILE
+from beadcol.model.progress import bars_allowed
 from beadcol.scene import SceneError
-from beadcol.tables import probe_folder, write_table
+from beadcol.tables import atomic_write_text, probe_folder, write_table
 
 PR_SET_PDEATHSIG = 1
 MAX_WORKER_DEATHS = 3  # executors started anew when a worker process dies, per sweep
@@ -31,10 +42,19 @@ class SweepStopped(RuntimeError):
     """The sweep could not go on (workers keep dying); the finished cases are stored."""
 
 
-def run_case(spec: CaseSpec, workdir: str) -> dict:
-    """Run one case in a worker process; always return a row."""
+class SchedulerLost(SweepStopped):
+    """The Dask scheduler went away mid-sweep; the finished cases are stored."""
+
+
+def run_case(spec: CaseSpec, workdir: str, engines_file: tuple[str, str] | None = None) -> dict:
+    """Run one case in a worker process; always return a row.
+
+    engines_file: (path, text) of the main process's engines file, used in the worker
+    (``use_engines_file``) before the engine is looked up.
+    """
     from beadcol.campaigns.onset import onset_row
 
+    use_engines_file(engines_file)
     start = time.perf_counter()
     name = engines.get(spec.engine).name  # registers an engine given as "module:class"
     scene = engines.scene_from_dict(spec.scene, spec.source)
@@ -49,6 +69,39 @@ def run_case(spec: CaseSpec, workdir: str) -> dict:
                    wall_time_s=time.perf_counter() - start)  # fmt: skip
     row["case"], row["case_key"] = spec.label, spec.key
     return row
+
+
+def engines_file() -> tuple[str, str] | None:
+    """Return (path, text) of this process's engines file (``BEADCOL_ENGINES``), or None."""
+    path = os.environ.get(ENGINES_FILE, "")
+    if not path:
+        return None
+    return path, Path(path).read_bytes().decode("utf-8")
+
+
+_ENGINES_DIR: list[str] = []  # this process's private folder of shipped engines files
+
+
+def use_engines_file(shipped: tuple[str, str] | None) -> None:
+    """Make the main process's engines file this process's (``BEADCOL_ENGINES``).
+
+    A worker that inherited it (local processes) keeps it; any other (a Dask worker, on
+    this machine or not) gets its text written into a private temporary folder, under a
+    name made of the text's digest (so that a long-lived worker never sees a stale file).
+    """
+    if shipped is None:
+        return
+    path, text = shipped
+    if os.environ.get(ENGINES_FILE) == path:
+        return
+    if not _ENGINES_DIR:
+        _ENGINES_DIR.append(tempfile.mkdtemp(prefix="beadcol-engines-"))
+        atexit.register(shutil.rmtree, _ENGINES_DIR[0], True)
+    name = hashlib.sha256(text.encode()).hexdigest()[:16]
+    local = Path(_ENGINES_DIR[0]) / f"{Path(path).stem}-{name}.toml"
+    if not local.exists():
+        atomic_write_text(local, text)
+    os.environ[ENGINES_FILE] = str(local)
 
 
 def _worker_init(parent: int) -> None:
@@ -128,38 +181,65 @@ def slowest_first(todo: list[CaseSpec]) -> list[CaseSpec]:
 def _run(todo, total, store, done, workdir, workers, scheduler, progress) -> None:
     """Run the cases on fresh executors, a new one when a worker process dies (killed)."""
     failed, deaths = 0, 0
+    shipped = engines_file()
     executor, client = make_executor(workers, scheduler)
     bar = _bar(len(todo), total - len(todo), progress)
-    try:
-        while todo:
-            if executor is None:
-                executor, client = make_executor(workers, scheduler)
-            try:
-                futures = {executor.submit(run_case, spec, workdir): spec for spec in todo}
-                for future in as_completed(futures):
-                    key = futures[future].key
-                    row = done[key] = store.put(key, future.result())
-                    failed += row["status"] != "ok"
-                    bar.set_postfix(failed=failed, refresh=False)
-                    bar.update()
-            except BrokenProcessPool as err:  # a worker was killed: its case was not stored
-                _stop(executor, client)
-                deaths += 1
-                if deaths > MAX_WORKER_DEATHS:
-                    raise SweepStopped(
-                        f"worker processes died {deaths} times ({err}); the finished cases "
-                        "are kept: rerun to resume"
+    quiet = _quiet("distributed") if client is not None else contextlib.nullcontext()
+    with quiet:  # a lost scheduler: our one line, not the client's traceback
+        try:
+            while todo:
+                if executor is None:
+                    executor, client = make_executor(workers, scheduler)
+                try:
+                    futures = {executor.submit(run_case, spec, workdir, shipped): spec
+                               for spec in todo}  # fmt: skip
+                    for future in as_completed(futures):
+                        key = futures[future].key
+                        row = done[key] = store.put(key, future.result())
+                        failed += row["status"] != "ok"
+                        bar.set_postfix(failed=failed, refresh=False)
+                        bar.update()
+                except CancelledError:
+                    if client is None:
+                        raise
+                    _stop(executor, client)  # the scheduler is gone (nothing else cancels)
+                    raise SchedulerLost(
+                        f"the Dask scheduler at {scheduler} was lost; {len(done)} finished cases "
+                        "are kept, rerun to resume"
                     ) from None
-                todo = [spec for spec in todo if spec.key not in done]
-                executor = None
-                continue
-            except BaseException:
-                _stop(executor, client)
-                raise
-            _close(executor, client)
-            todo = []
+                except BrokenProcessPool as err:  # a worker was killed: its case was not stored
+                    _stop(executor, client)
+                    deaths += 1
+                    if deaths > MAX_WORKER_DEATHS:
+                        raise SweepStopped(
+                            f"worker processes died {deaths} times ({err}); the finished cases "
+                            "are kept: rerun to resume"
+                        ) from None
+                    todo = [spec for spec in todo if spec.key not in done]
+                    executor = None
+                    continue
+                except BaseException:
+                    _stop(executor, client)
+                    raise
+                _close(executor, client)
+                todo = []
+        finally:
+            bar.close()
+
+
+@contextlib.contextmanager
+def _quiet(name: str):
+    """Keep the records below CRITICAL of a logger and its children off standard error."""
+    names = [name] + [n for n in logging.root.manager.loggerDict if n.startswith(f"{name}.")]
+    loggers = [logging.getLogger(n) for n in names]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
     finally:
-        bar.close()
+        for logger, level in zip(loggers, levels, strict=True):
+            logger.setLevel(level)
 
 
 def _close(executor: Executor, client) -> None:
@@ -187,5 +267,6 @@ def _stop(executor: Executor, client) -> None:
 def _bar(total: int, skipped: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="case", disable=not enabled, file=sys.stderr,
-                desc=f"cases ({skipped} already done)" if skipped else "cases")  # fmt: skip
+    desc = f"cases ({skipped} already done)" if skipped else "cases"
+    disable = not (enabled and bars_allowed())
+    return tqdm(total=total, unit="case", disable=disable, file=sys.stderr, desc=desc)

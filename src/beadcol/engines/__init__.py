@@ -15,12 +15,14 @@ from pathlib import Path
 
 from beadcol import scene as _scene
 from beadcol.engines.base import COLUMNS, MODELS, Engine, Outcome, Row, base_row, rows_frame
-from beadcol.engines.registry import get, names, option_sections, path_of, register
+from beadcol.engines.registry import get, names, option_sections, path_of, recorded, register
+from beadcol.model.progress import bars_allowed
 from beadcol.scene import Scene
 
 __all__ = [
     "COLUMNS", "MODELS", "Engine", "Outcome", "Row", "base_row", "get", "load_scene", "names",
-    "option_sections", "path_of", "register", "rows_frame", "run_engine", "scene_from_dict",
+    "option_sections", "path_of", "recorded", "register", "rows_frame", "run_engine",
+    "scene_from_dict",
 ]  # fmt: skip
 
 
@@ -51,7 +53,7 @@ def run_engine(
         why = cls.unavailable()
         if why:
             return instance.failed(instance.row(scene), f"{cls.name} unavailable: {why}")
-        row, trajectory = instance.run(scene, Path(workdir or "."), progress)
+        row, trajectory = instance.run(scene, Path(workdir or "."), progress and bars_allowed())
     except Exception as err:  # noqa: BLE001 - every failure must become a row
         row = instance.row(scene)
         row.update(status="failed", message=f"{type(err).__name__}: {err}",

@@ -46,6 +46,8 @@ from beadcol.scene import Scene
 SAFETY = 1.5  # the reported step error over Richardson's asymptotic estimate
 START_FRACTION = 0.4  # a tolerance run's first step, of the stability bound (2 dt at 0.8)
 MAX_STEPS = 12  # step changes at most
+MAX_RUN_STEPS = 1e11  # the steps of one run at most (as scene.MAX_STEPS): refused, not run
+REFUSED = "run.tolerance = "  # the message of a refused run starts so
 MARGIN = 0.9  # the predicted step's margin below the step that would just meet the tolerance
 # a tolerance run's lengths, of the scene's: shortened (ramp, transient, window), then the
 # transient doubled
@@ -53,7 +55,8 @@ SCALES = (1 / 8, 1 / 4, 1 / 2, 1, 2, 4, 8)
 MIN_WINDOW = 4  # periods: the shortest window of a shortened run
 SPREAD = "window: half-window spread"
 GUARD = 0.1  # of the two signed errors' magnitudes: the least estimate where they cancel
-COLUMNS = ("tolerance", "error_estimate", "error_step", "error_window", "error_method")
+COLUMNS = ("tolerance", "error_estimate", "error_step", "error_window", "error_method",
+           "error_phase", "error_transient")  # fmt: skip
 
 
 class Plan(NamedTuple):
@@ -67,6 +70,8 @@ class Plan(NamedTuple):
     seconds: float = 0.0  # wall time of the runs the value takes (s): dt, and 2 dt if extrapolated
     window: float | None = None  # a shortened run's signed relative error; None: the spread
     length: str = SPREAD  # how the run length's error was estimated
+    phase: float = math.nan  # the step's signed error of the phase (rad), as ``delta``
+    steady: float = math.nan  # R^-1's relative change when the transient is doubled
 
 
 def order(scene: Scene, motion: str) -> int:
@@ -90,8 +95,12 @@ def _step_delta(fine: Result, coarse: Result, p: int) -> float:
 
 
 def _even_step(period: float, dt: float, multiple: int = 4) -> float:
-    """Return the largest step <= dt dividing the period into a multiple of ``multiple`` steps."""
-    return period / (multiple * math.ceil(period / (multiple * dt)))
+    """Return the largest step <= dt dividing the period into a multiple of ``multiple`` steps.
+
+    (dt itself when the period holds more steps than a run may take: ``at`` refuses it.)
+    """
+    per = period / (multiple * dt)
+    return period / (multiple * math.ceil(per)) if per < MAX_RUN_STEPS else dt
 
 
 def _extrapolated(fine: Result, coarse: Result, p: int) -> tuple[float, float]:
@@ -101,12 +110,38 @@ def _extrapolated(fine: Result, coarse: Result, p: int) -> tuple[float, float]:
     return r + (r - r2) / (2**p - 1), phase + (phase - phase2) / (2**p - 1)
 
 
+def _phase_step(fine: Result, coarse: Result, p: int) -> float:
+    """(phi(2 dt) - phi(dt)) / (2^p - 1), wrapped: phi(dt)'s signed error (rad); inf on failure."""
+    if fine.status != "ok" or coarse.status != "ok":
+        return math.inf
+    return math.remainder(coarse.response_phase - fine.response_phase, 2 * math.pi) / (2**p - 1)
+
+
 def _extrapolation_delta(runs: tuple[Result, Result, Result], p: int, q: int) -> float:
     """(E(2 h) - E(h)) / ((2^q - 1) E(h)) from runs at h, 2 h, 4 h: E(h)'s signed error."""
     if any(r.status != "ok" for r in runs):
         return math.inf
     e, e2 = _extrapolated(runs[0], runs[1], p)[0], _extrapolated(runs[1], runs[2], p)[0]
     return (e2 - e) / ((2**q - 1) * e)
+
+
+def _refused(result: Result) -> bool:
+    """Whether a run was refused before it started (``plan``'s step bound)."""
+    return result.status != "ok" and result.message.startswith(REFUSED)
+
+
+def _steadiness(at, dt: float, factor: int) -> float:
+    """(R(2 T) - R(T)) / R(T) of the twin at factor dt (else dt): T the scene's transient.
+
+    The change of R^-1 when the transient is doubled: a transient still in the window that
+    the half-window spread misses (a slowly decaying mode beating with the drive).
+    """
+    for step in (factor * dt, dt):
+        base, longer = at(step, 1.0), at(step, 2.0)
+        if base.status == "ok" and longer.status == "ok":
+            r = base.reciprocal_response
+            return (longer.reciprocal_response - r) / r
+    return math.nan
 
 
 def _scaled(scene: Scene, s: float) -> Scene:
@@ -141,6 +176,13 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
         if (step, s) not in runs:
             sc = _scaled(scene, s)
             r = dataclasses.replace(sc.run, dt=step, tolerance=None)
+            steps = (r.transient_periods + r.periods) * drv.period / step
+            if not steps < MAX_RUN_STEPS:  # bounded before it starts
+                runs[step, s] = Result(status="failed", message=(
+                    f"{REFUSED}{scene.run.tolerance:g}: a step of {step:.3g} s would "
+                    f"take about {steps:.3g} steps, above {MAX_RUN_STEPS:.0e} (give a "
+                    "larger run.tolerance)"))  # fmt: skip
+                return runs[step, s]
             try:
                 runs[step, s] = simulate(col, sc.drive, r, progress, motion)
             except UnstableStep as err:
@@ -167,6 +209,18 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
         what = f"step: Richardson p = {p}, native {motion} at dt, 2 dt"
         return _step_delta(fine, coarse, p), what
 
+    def phase_estimate(dt: float, s: float) -> float:  # the phase's signed error (rad)
+        fine, coarse = at(dt, s), at(2 * dt, s)
+        if extrapolate:
+            if at(4 * dt, s).status != "ok":
+                return math.inf
+            e = _extrapolated(fine, coarse, p)[1]
+            e2 = _extrapolated(coarse, at(4 * dt, s), p)[1]
+            return math.remainder(e2 - e, 2 * math.pi) / (2**q - 1)
+        if fine.status == "ok" and coarse.status != "ok":
+            return _phase_step(at(dt / 2, s), fine, p) * 2**p
+        return _phase_step(fine, coarse, p)
+
     s, window, length = 1.0, None, SPREAD  # window: R(s)'s signed error, None: the spread
     if scene.run.tolerance is None:
         dt = time_step(col, drv, scene.run)[0]  # UnstableStep for a given dt above the bound
@@ -175,6 +229,7 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
         while extrapolate and 4 * dt > bound:
             dt /= 2
         delta, what = estimate(dt, s)
+        steady = _steadiness(at, dt, 4 if extrapolate else 2)
     else:
         tol = scene.run.tolerance
         multiple = 8 if extrapolate else 4  # steps per period: 2 dt (4 dt) divides it too
@@ -184,13 +239,15 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
             for i in range(MAX_STEPS):
                 delta, what = estimate(dt, s)
                 error = SAFETY * abs(delta)
-                if error <= tol or i == MAX_STEPS - 1:
+                if error <= tol or i == MAX_STEPS - 1 or _refused(at(dt, s)):
                     break
                 if not math.isfinite(error):
                     dt /= 2
                 else:  # the step the order predicts, with a margin
                     dt = _even_step(drv.period, dt * MARGIN * (tol / error) ** (1 / q), multiple)
             fine = at(dt, s)
+            if _refused(fine):  # the tolerance asks for a run above the limit: the reason
+                return Plan(_with_run(_scaled(scene, s), dt=dt), fine, math.inf, what)
             if s < 1:  # against the run twice as long, both at dt -> 0 (their step errors
                 # differ: a short run's transient has its own)
                 longer = SCALES[k + 1]
@@ -208,7 +265,9 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
             length = f"{SPREAD}, the scene's transient x {s:g}"
     fixed = _with_run(_scaled(scene, s), dt=dt)
     fine = at(dt, s)
-    parts = dict(window=window, length=length)
+    parts = dict(window=window, length=length, phase=phase_estimate(dt, s))
+    if scene.run.tolerance is None and scene.run.transient_periods > 0:
+        parts.update(steady=steady)
     if not extrapolate:
         return Plan(fixed, fine, delta, what, seconds=fine.wall_time_s, **parts)
     coarse = at(2 * dt, s)
@@ -225,7 +284,12 @@ def error_columns(row: dict, plan: Plan) -> None:
     ``error_step`` = SAFETY |step delta|; ``error_window`` = SAFETY |length delta| for a
     shortened run, else the row's half-window spread over R^-1. ``error_estimate``: their
     sum, or for a shortened run, whose two errors are signed and add,
-    SAFETY max(|step + length|, GUARD (|step| + |length|)).
+    SAFETY max(|step + length|, GUARD (|step| + |length|)). ``error_phase`` (rad): the
+    phase's step error by the same rule, plus ``error_window`` (a relative error of the
+    complex amplitude moves its phase by as many radians). ``error_transient``: SAFETY times
+    R^-1's relative change when the scene's transient is doubled (``_steadiness``), how far
+    the window is from the steady state (NaN under a tolerance, which checks the length
+    itself, and without a transient).
     """
     r, spread = row.get("reciprocal_response"), row.get("response_spread")
     step = SAFETY * abs(plan.delta)
@@ -240,4 +304,10 @@ def error_columns(row: dict, plan: Plan) -> None:
         estimate = SAFETY * max(abs(plan.delta + plan.window), GUARD * both)
     row["error_window"] = window
     row["error_estimate"] = estimate
+    row["error_phase"] = SAFETY * abs(plan.phase) + window
+    row["error_transient"] = SAFETY * abs(plan.steady)
     row["error_method"] = f"{plan.method}; {plan.length}"
+    tol = plan.scene.run.tolerance
+    if tol and not estimate <= tol:
+        row["message"] = (f"run.tolerance = {tol:g} not met: error_estimate {estimate:.2g} "
+                          f"(step {step:.2g}, window {window:.2g})")  # fmt: skip

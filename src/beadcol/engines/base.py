@@ -13,6 +13,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 import pandas as pd
 
+from beadcol.model import linear
 from beadcol.scene import OptionSection, Scene
 
 # What an engine solves. "discrete": the nonlinear column of N beads in time;
@@ -27,7 +28,8 @@ COLUMNS = [
     "response_spread", "separated", "wall_time_s", "engine_version", "separation_time",
     "dt_bound", "clip_attractive", "length_convention", "model", "scheme", "window", "source",
     "versions", "contact_law", "tolerance", "error_estimate", "error_step", "error_window",
-    "error_method",
+    "error_method", "error_phase", "error_transient", "top_height", "linear_strain",
+    "linear_force_ratio", "linear_reciprocal_response",
 ]  # fmt: skip
 # The type of each column in a stored row (floats may be NaN; JSON gives ints for whole floats).
 COLUMN_TYPES: dict[str, type | tuple[type, ...]] = {
@@ -42,6 +44,7 @@ COLUMN_TYPES: dict[str, type | tuple[type, ...]] = {
     **dict.fromkeys(["separated", "clip_attractive"], bool),
 }  # fmt: skip
 STATUSES = ("ok", "failed")
+REGIME = ("linear_strain", "linear_force_ratio", "linear_reciprocal_response")
 PACKAGES = ("beadcol", "numpy", "numba", "scipy", "pandas")
 
 Row = dict[str, Any]
@@ -167,7 +170,20 @@ def base_row(scene: Scene, engine: str, model: str = "", scheme: str = "") -> Ro
         "contact_law": col.contact_law.name,
         "tolerance": scene.run.tolerance or math.nan, "error_estimate": math.nan,
         "error_step": math.nan, "error_window": math.nan, "error_method": "",
+        "error_phase": math.nan, "error_transient": math.nan,
+        "top_height": float(col.rest_heights(drv.kind)[-1]),
+        **_regime(scene),
     }  # fmt: skip
+
+
+def _regime(scene: Scene) -> dict[str, float]:
+    """Return the scene's ``linear.regime`` (NaN where the linear column has no solution)."""
+    col, drv = scene.column, scene.drive
+    try:
+        with np.errstate(all="ignore"):
+            return linear.regime(col, drv.kind, drv.omega, drv.amplitude)
+    except (np.linalg.LinAlgError, ValueError, ZeroDivisionError):
+        return dict.fromkeys(REGIME, math.nan)
 
 
 @cache

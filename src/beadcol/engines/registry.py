@@ -63,9 +63,22 @@ ENGINES_FILE = "BEADCOL_ENGINES"  # environment variable: the engines file (name
 
 @cache
 def _configured(path: str) -> dict[str, type[Engine]]:
+    """Return the engines file's engines, by name.
+
+    SceneError naming the file and key for a name taken by a built-in or a plug-in (the
+    command would never be reached: the other would run in its place).
+    """
     from beadcol.engines.lammps.executable import load
 
-    return dict(load(path)) if path else {}
+    found: dict[str, type[Engine]] = dict(load(path)) if path else {}
+    for name in found:
+        if name in BUILTIN:
+            raise SceneError(f"{path}: engine.{name}: name taken by the built-in engine "
+                             f"{name!r}; give this command another name")  # fmt: skip
+        if name in _plugins():
+            raise SceneError(f"{path}: engine.{name}: name taken by the plug-in engine {name!r} "
+                             f"({_plugins()[name]}); give this command another name")  # fmt: skip
+    return found
 
 
 def configured() -> dict[str, type[Engine]]:
@@ -101,8 +114,6 @@ def _by_name(name: str) -> type[Engine]:
         return _load(BUILTIN[name], "engine")
     if name in _plugins():
         return _load(_plugins()[name], f"entry point {ENTRY_POINT_GROUP}")
-    if name in configured():
-        return configured()[name]
     if ":" in name:  # "module:class" of an engine a worker process has not registered
         return register(_load(name, "engine"))
     raise SceneError(f"--engine: unknown engine {name!r} (known: {', '.join(names())})")
@@ -114,7 +125,34 @@ def get(engine: str | type[Engine]) -> type[Engine]:
         return register(engine)
     if engine in _registered:
         return _registered[engine]
+    named = configured()  # not cached by name: another engines file may name it otherwise
+    if engine in named:
+        return named[engine]
     return _by_name(engine)
+
+
+def recorded(engine: str) -> dict[str, str]:
+    """Return what ``versions.json`` records of an engine, as {key: text}.
+
+    ``engine NAME``: its version, or ``unavailable: WHY`` (with the version its probe found,
+    when it found one), from one probe; ``engine NAME command``: the command line it runs,
+    its programs resolved to absolute paths (engines that run one: ``commands``).
+    """
+    try:
+        cls = get(engine)
+        probed = getattr(cls, "probed", None)
+        version, why = probed() if probed else (cls.version(), cls.unavailable())
+        command = cls.command_text() if hasattr(cls, "command_text") else ""
+    except Exception as err:  # noqa: BLE001 - recorded, not fatal
+        return {f"engine {engine}": f"unavailable: {err}"}
+    text = version
+    if why:
+        found = f" (its probe found version {version})" if version and version not in why else ""
+        text = f"unavailable: {why}{found}"
+    out = {f"engine {cls.name}": text}
+    if command:
+        out[f"engine {cls.name} command"] = command
+    return out
 
 
 def path_of(engine: str | type[Engine]) -> str:

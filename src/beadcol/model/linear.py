@@ -175,3 +175,23 @@ def highest_eigenfrequency(column: Column, drive_kind: str) -> float:
     top = column.n_beads - 1
     lam = eigvalsh_tridiagonal(diag, off, select="i", select_range=(top, top))
     return math.sqrt(max(float(lam[0]), 0.0))
+
+
+def regime(column: Column, drive_kind: str, omega: float, amplitude: float) -> dict[str, float]:
+    """How far a drive takes the column from its linearisation, from the linear solution.
+
+    ``linear_strain``: the largest |dynamic overlap amplitude| / rest overlap over the
+    contacts; ``linear_force_ratio``: the largest |dynamic contact force| / static load
+    (above 1 a clipped contact would pull); ``linear_reciprocal_response``: |U_0 / U_N|.
+    """
+    u = bead_amplitudes(column, drive_kind, omega)
+    du = np.abs(u[:-1] - u[1:]) * amplitude
+    xi = column.rest_overlaps(drive_kind)
+    s, d = column.rest_stiffness(drive_kind)
+    load = (column.n_beads - np.arange(column.n_beads)) * column.mass * column.gravity
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        strain = float(np.max(du / xi))
+        force_ratio = float(np.max(np.abs(s + 1j * omega * d) * du / load))
+        value = float(1.0 / abs(u[-1]))
+    return {"linear_strain": strain, "linear_force_ratio": force_ratio,
+            "linear_reciprocal_response": value}  # fmt: skip

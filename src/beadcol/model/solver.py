@@ -11,6 +11,7 @@ import numpy as np
 from . import kernels
 from .linear import eigenfrequencies, highest_eigenfrequency
 from .params import Column, Drive
+from .progress import bars_allowed
 from .response import WINDOWS, new_accumulator, summarize
 
 HERTZ_TIME = 2.8682657  # t_c = HERTZ_TIME (m_eff^2 / (R_eff E_eff^2 v))^(1/5)
@@ -251,7 +252,7 @@ def simulate(column: Column, drive: Drive, run: Run, progress: bool = False,
     start += time.perf_counter() - loading
     chunk = max(1, CHUNK_BEAD_STEPS // (column.n_beads + 1))
     bar = None
-    if progress and (n_end + 1) * column.n_beads > 20 * CHUNK_BEAD_STEPS:
+    if progress and (n_end + 1) * column.n_beads > 20 * CHUNK_BEAD_STEPS and bars_allowed():
         from tqdm import tqdm
 
         bar = tqdm(total=n_end + 1, unit="step", unit_scale=True, leave=False)

@@ -13,11 +13,23 @@ import numpy as np
 import pandas as pd
 
 from beadcol import engines
-from beadcol.engines.tolerance import TOLERANCES, rank, relation
+from beadcol.engines.tolerance import (
+    RELATIONS,
+    TOLERANCES,
+    phase_tolerance,
+    rank,
+    relation,
+    roundoff,
+)  # fmt: skip
 from beadcol.scene import SceneError
 
 NO_TOLERANCE = (math.nan, math.nan, "no stated tolerance for this pair")
 ESTIMATED = "same model, other time scheme: the rows' error estimates plus round-off"
+# The regime of the references (linear response, continuum): a time-domain row is compared
+# with them as a gate only within it.
+LINEAR_STRAIN = 1e-2  # largest |dynamic overlap| / rest overlap of the linear solution
+FINITE_N = 0.5  # of the continuum's allowance: the discrete linear column's own difference
+REFERENCES = ("linear response", "continuum", "continuum, time domain")
 
 
 def declared(row: Mapping) -> dict:
@@ -48,17 +60,109 @@ def pair_relation(a: Mapping, b: Mapping) -> str:
 def tolerance(a: Mapping, b: Mapping) -> tuple[float, float, str]:
     """(rtol, atol, what differs) of two rows' engines, in either order.
 
-    Two rows of one model and different schemes that both carry an ``error_estimate`` are
-    held to the sum of their estimates plus round-off, else to the relation's stated
-    tolerance (``TOLERANCES``).
+    Round-off pairs: from the rows' heights and amplitudes (``tolerance.roundoff``). Two
+    rows of one model and different schemes that both carry an ``error_estimate`` are held
+    to the sum of their estimates plus round-off, else to the relation's stated tolerance
+    (``TOLERANCES``); against a reference, its rtol plus the time-domain rows' estimates
+    (the reference has no step: the row's own truncation is on top of the model's).
     """
     relation = pair_relation(a, b)
+    if relation == "round-off":
+        return roundoff(a, b)
     if relation == "truncation":
         estimates = [_number(r.get("error_estimate")) for r in (a, b)]
         if all(map(math.isfinite, estimates)):
-            rtol, atol, _ = TOLERANCES["round-off"]
+            rtol, atol, _ = roundoff(a, b)
             return sum(estimates) + rtol, atol, ESTIMATED
-    return TOLERANCES.get(relation, NO_TOLERANCE)
+    rtol, atol, what = TOLERANCES.get(relation, NO_TOLERANCE)
+    if relation in REFERENCES:  # the time-domain rows' own step and window errors on top
+        own = _estimates(a, b, "error_estimate")
+        if own:
+            return rtol + own, atol, f"{what} (+ the rows' error estimates, {own:.2g})"
+    return rtol, atol, what
+
+
+def _estimates(a: Mapping, b: Mapping, column: str) -> float:
+    """Return the sum of the finite ``column`` estimates of the pair's time-domain rows."""
+    values = [_number(r.get(column)) for r in (a, b) if declared(r)["time_domain"]]
+    return sum(v for v in values if math.isfinite(v))
+
+
+def phase_allowed(a: Mapping, b: Mapping, rtol: float, atol: float) -> float:
+    """Return the phase tolerance (rad) of a pair (b the reference) held to rtol, atol.
+
+    Truncation pairs whose rows estimate their phase errors (``error_phase``): their sum
+    plus round-off; pairs with a reference: the reference's relative allowance at b, in
+    radians, plus the time-domain rows' ``error_phase``; every other pair: its relative
+    allowance on R^-1 at b, in radians.
+    """
+    rb = _number(b.get("reciprocal_response"))
+    relation = pair_relation(a, b)
+    if relation == "truncation":
+        estimates = [_number(r.get("error_phase")) for r in (a, b)]
+        if all(map(math.isfinite, estimates)):
+            return sum(estimates) + phase_tolerance(*roundoff(a, b)[:2], rb)
+    if relation in REFERENCES:  # the reference's own allowance, the rows' phase errors on top
+        ref_rtol, ref_atol, _ = TOLERANCES[relation]
+        return phase_tolerance(ref_rtol, ref_atol, rb) + _estimates(a, b, "error_phase")
+    return phase_tolerance(rtol, atol, rb)
+
+
+def gate(a: Mapping, b: Mapping, gating=RELATIONS) -> tuple[bool, str]:
+    """Whether a pair's comparison gates the verdict, and why (b the reference).
+
+    Round-off and truncation pairs gate (when ``gating`` has their class). A pair with a
+    reference (linear response, continuum) gates only where its time-domain rows are in the
+    reference's regime: not separated, the linear solution's strain at most
+    ``LINEAR_STRAIN`` (and a clipped contact never asked to pull), the window steady to the
+    reference's rtol (spread / R^-1 and ``error_transient``); against the continuum also the
+    finite N: the scene's discrete linear R^-1 within ``FINITE_N`` of the allowance of the
+    continuum's.
+    """
+    relation = pair_relation(a, b)
+    if relation not in gating:
+        return False, f"informs: the campaign gates {', '.join(gating) or 'no class'}"
+    if relation not in REFERENCES:
+        return True, f"{relation} pairs gate"
+    why = []
+    steady = TOLERANCES[relation][0]  # the reference's own rtol, not widened by the rows'
+    for row in (a, b):
+        if declared(row)["time_domain"]:
+            why += _outside(row, steady)
+    if relation.startswith("continuum"):
+        discrete = a if declared(a)["model"] != "continuum" else b
+        continuum = b if discrete is a else a
+        lin, cont = (_number(discrete.get("linear_reciprocal_response")),
+                     _number(continuum.get("reciprocal_response")))  # fmt: skip
+        allowed = TOLERANCES[relation][1] + TOLERANCES[relation][0] * abs(cont)
+        if not abs(lin - cont) <= FINITE_N * allowed:
+            why.append(f"finite N: the discrete linear R^-1 is {abs(lin - cont):.2g} from the "
+                       f"continuum's (> {FINITE_N:g} of its allowance)")  # fmt: skip
+    if why:
+        return False, "informs: " + "; ".join(why)
+    return True, f"{relation} gates: in its regime"
+
+
+def _outside(row: Mapping, rtol: float) -> list[str]:
+    """Why a time-domain row is outside the references' regime (empty: inside)."""
+    why = []
+    if str(row.get("separated")).lower() == "true":
+        why.append("separated")
+    strain = _number(row.get("linear_strain"))
+    if not strain <= LINEAR_STRAIN:
+        why.append(f"strain {strain:.2g} > {LINEAR_STRAIN:g}" if math.isfinite(strain)
+                   else "linear strain unknown")  # fmt: skip
+    clipped = str(row.get("clip_attractive")).lower() == "true"
+    if clipped and not _number(row.get("linear_force_ratio")) < 1.0:
+        why.append("a clipped contact would pull (force ratio >= 1)")
+    r, spread = _number(row.get("reciprocal_response")), _number(row.get("response_spread"))
+    if not abs(spread / r) <= rtol:
+        why.append(f"not steady (spread / R^-1 = {abs(spread / r):.2g} > {rtol:g})")
+    transient = _number(row.get("error_transient"))
+    if transient > rtol:  # NaN (not estimated): the spread alone
+        why.append(f"not steady (error_transient = {transient:.2g} > {rtol:g}: the transient "
+                   "doubled moves R^-1)")  # fmt: skip
+    return why
 
 
 def _number(x) -> float:
@@ -98,25 +202,36 @@ def scaled_error(a: float, b: float, rtol: float, atol: float) -> float:
     return diff / allowed if allowed > 0 else (0.0 if diff == 0 else math.inf)
 
 
-def pair_agreement(a: Mapping, b: Mapping) -> dict:
+def pair_agreement(a: Mapping, b: Mapping, gating=RELATIONS) -> dict:
     """Return the agreement of two successful rows of one scene; b is the reference.
 
-    Relative difference (a - b)/b, phase difference wrapped to (-pi, pi], and the scaled
-    error |a - b| / (atol + rtol |b|) against the pair's stated tolerance (passed if <= 1).
+    Relative difference (a - b)/b, phase difference wrapped to (-pi, pi], the scaled
+    errors |a - b| / (atol + rtol |b|) and |phi_a - phi_b| / phase tolerance against the
+    pair's tolerances (each passed if <= 1; ``passed`` both), and whether it gates.
     """
     ra, rb = float(a["reciprocal_response"]), float(b["reciprocal_response"])
     rtol, atol, what = tolerance(a, b)
     scaled = scaled_error(ra, rb, rtol, atol)
     dphase = float(a["response_phase"]) - float(b["response_phase"])
-    spreads = [float(r.get("response_spread", math.nan)) for r in (a, b)]
+    dphase = wrap_phase(dphase) if math.isfinite(dphase) else math.nan
+    phase_tol = phase_allowed(a, b, rtol, atol)
+    phase_scaled = scaled_error(dphase, 0.0, 0.0, phase_tol)
+    unphased = not all(_finite(r.get("response_phase")) for r in (a, b))
+    if unphased:  # a row without a phase (onset rows): the modulus alone is judged
+        phase_tol = phase_scaled = math.nan
+    gates, reason = gate(a, b, gating)
+    spreads = [_number(r.get("response_spread", math.nan)) for r in (a, b)]
     return {
         "scene_id": a["scene_id"], "engine_a": a["engine"], "engine_b": b["engine"],
         "reciprocal_response_a": ra, "reciprocal_response_b": rb,
         "relative_difference": (ra - rb) / rb if rb != 0 else math.inf * (ra - rb),
-        "phase_difference_rad": wrap_phase(dphase) if math.isfinite(dphase) else math.nan,
-        "scaled_error": scaled, "tolerance_rtol": rtol, "tolerance_atol": atol,
-        "relation": pair_relation(a, b),
-        "passed": bool(scaled <= 1.0), "what_differs": what,
+        "phase_difference_rad": dphase, "scaled_error": scaled,
+        "phase_scaled_error": phase_scaled, "tolerance_rtol": rtol, "tolerance_atol": atol,
+        "phase_tolerance_rad": phase_tol, "relation": pair_relation(a, b),
+        "modulus_passed": bool(scaled <= 1.0),
+        "phase_passed": bool(unphased or phase_scaled <= 1.0),
+        "passed": bool(scaled <= 1.0 and (unphased or phase_scaled <= 1.0)), "gates": gates,
+        "gate_reason": reason, "what_differs": what,
         "window_spread": max(spreads) if any(map(math.isfinite, spreads)) else math.nan,
         "wall_time_a_s": a.get("wall_time_s", math.nan),
         "wall_time_b_s": b.get("wall_time_s", math.nan),
@@ -129,15 +244,17 @@ def pairs(rows: list[Mapping]):
     return itertools.combinations(ok, 2)
 
 
-def agreement(rows: list[dict], trajectories: dict | None = None, amplitude: float = 1.0):
+def agreement(rows: list[dict], trajectories: dict | None = None, amplitude: float = 1.0,
+              gating=RELATIONS):  # fmt: skip
     """One row per pair of successful engines of one scene: ``pair_agreement`` of each.
 
     Where both engines recorded the top bead's z(t), the largest difference over A0 too.
+    ``gating``: the classes (relations) that may gate.
     """
     trajectories = trajectories or {}
     out = []
     for a, b in pairs(rows):
-        entry = pair_agreement(a, b)
+        entry = pair_agreement(a, b, gating)
         za, zb = trajectories.get(a["engine"]), trajectories.get(b["engine"])
         traj = math.nan
         if za is not None and zb is not None and za.shape == zb.shape:

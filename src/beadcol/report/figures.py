@@ -2,319 +2,254 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from beadcol.model import linear, theory
-from beadcol.model.params import (
-    DRIVE_KINDS,
-    LENGTH_CONVENTIONS,
-    Column,
-    alpha_from_beta,
-    mu_from_kappa,
-    radius_from_length,
+from beadcol.report.agreement import order, tolerance, usable
+from beadcol.report.plotting import (
+    FAIL,
+    OMEGA_LABEL,
+    PAPER_LAWS,
+    ZERO_FLOOR,
+    _failed_note,
+    _kinds,
+    _no_data,
+    b_keys,
+    b_styles,
+    continuum_lines,
+    discrete_reciprocal_response,
+    engine_colours,
+    engine_markers,
+    engine_order,
+    engine_points,
+    figure,
+    figure_legend,
+    legend,
+    omega_grid,
+    panels,
+    pyplot,
+    response_panel,
+    save,
+    verdict_title,
 )  # fmt: skip
-from beadcol.report.agreement import declared
 from beadcol.report.tables import (
     FINITE_AMPLITUDE,
-    _b_key,
     _nanmax_abs,
     _ok,
     engines_of,
     read_frame,
     time_domain,
-)  # fmt: skip
-from beadcol.scene import MAX_BEADS
+)
 
-DPI = 120
-PAPER_LAWS = ("hertz/viscoelastic", "hertz/none", "")  # "": rows of beadcol 0.1
-# (marker, size, filled): response engines by model; external codes in turn.
-REFERENCE_MARKERS = {"linear": ("x", 7, True), "continuum": ("+", 9, True)}
-EXTERNAL_MARKERS = (("s", 10, False), ("D", 8, False), ("^", 9, False), ("v", 9, False))
-ZERO_FLOOR = 1e-17  # an exactly vanishing difference on a log axis
-
-
-# --- the discrete linear line without the scene -------------------------------------------
-
-
-def discrete_reciprocal_response(
-    Omega, n_beads: int, b: float, drive_kind: str = "bead", length_convention: str = "paper"
-) -> np.ndarray:
-    """Complex R^-1 = 1/H of the discrete linear column at dimensionless frequencies Omega.
-
-    In the continuum units (T, gamma^2) the linearised column depends only on N, b, the
-    drive kind and the length convention, so a column with L = kappa = g = 1 (T = 1 s)
-    gives the response of every column with those four (the ``linear`` engine's values).
-    """
-    density = 1.0
-    column = Column(
-        int(n_beads), radius_from_length(int(n_beads), 1.0, length_convention), density,
-        mu_from_kappa(1.0, density), alpha_from_beta(float(b), density), gravity=1.0,
-        length_convention=length_convention,
-    )  # fmt: skip
-    return 1.0 / linear.top_response(column, drive_kind, np.asarray(Omega, dtype=float))
-
-
-# --- drawing helpers shared by the figures ------------------------------------------------
-
-
-def pyplot():
-    """matplotlib.pyplot on the Agg backend."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def b_colours(bs) -> dict[float, str]:
-    """One colour per damping value (the same in every figure of a report)."""
-    return {b: f"C{i % 10}" for i, b in enumerate(sorted({x for x in bs if np.isfinite(x)}))}
-
-
-def omega_grid(Omega_values, n: int = 800) -> np.ndarray:
-    """Omega from near 0 to beyond the data (at least to 6, the paper's range)."""
-    finite = [x for x in Omega_values if np.isfinite(x)]
-    top = max([6.0] + [1.1 * x for x in finite])
-    return np.linspace(top / n, top, n)
-
-
-def theory_lines(ax, Omega: np.ndarray, bs, colours: dict) -> None:
-    """|R^-1(Omega; b)| of the continuum: undamped (solid black) and each b > 0 (dashed)."""
-    ax.plot(Omega, np.abs(theory.reciprocal_response(Omega, 0.0)), "k-", lw=1.2,
-            label="continuum theory, undamped (paper)")  # fmt: skip
-    for b in sorted(set(bs)):
-        if b > 0:
-            ax.plot(Omega, np.abs(theory.reciprocal_response(Omega, b)), "--", lw=1.2,
-                    color=colours.get(b, "k"), label=f"continuum theory, b = {b:.3g}")  # fmt: skip
-
-
-def _uniform(values):
-    """Return the single value of a column, or None when it takes several (or none)."""
-    distinct = {v for v in values if not (isinstance(v, float) and math.isnan(v))}
-    return distinct.pop() if len(distinct) == 1 else None
-
-
-def discrete_lines(ax, Omega: np.ndarray, panel: pd.DataFrame, colours: dict) -> bool:
-    """Draw the discrete linear |R^-1| per b when the panel has one N.
-
-    Returns True, or False (drawing nothing) if the panel has several.
-    """
-    n_beads = _uniform(panel.n_beads)
-    kinds = _uniform(panel.drive_kind)
-    conventions = panel.get("length_convention", pd.Series(["paper"]))
-    convention = _uniform(conventions) or "paper"
-    if (n_beads is None or kinds not in DRIVE_KINDS or convention not in LENGTH_CONVENTIONS
-            or not float(n_beads).is_integer() or not 1 <= n_beads <= MAX_BEADS):  # fmt: skip
-        return False
-    for b in sorted(set(panel.b_key.dropna())):
-        r = discrete_reciprocal_response(Omega, int(n_beads), b, kinds, convention)
-        ax.plot(Omega, np.abs(r), "-", lw=0.8, alpha=0.9, color=colours.get(b, "0.3"),
-                label=f"discrete linear, N = {int(n_beads)}, b = {b:.3g}")  # fmt: skip
-    return True
-
-
-def marker(rows: pd.DataFrame, engine: str) -> tuple[str, int, bool]:
-    """Return (marker, size, filled) of an engine.
-
-    The main model filled circles, external codes open squares (then other open shapes),
-    linear response crosses, continuum pluses.
-    """
-    model = rows.loc[rows.engine == engine, "model"].iloc[0]
-    if model in REFERENCE_MARKERS:
-        return REFERENCE_MARKERS[model]
-    external = [e for e in engines_of(rows) if declared(_first(rows, e))["external"]]
-    if engine not in external:
-        return ("o", 6, True)
-    return EXTERNAL_MARKERS[external.index(engine) % len(EXTERNAL_MARKERS)]
-
-
-def _first(rows: pd.DataFrame, engine: str) -> dict:
-    return rows[rows.engine == engine].iloc[0].to_dict()
-
-
-def engine_points(ax, rows: pd.DataFrame, y: str, colours: dict, engines=None,
-                  bounds: tuple[str, str] | None = None, label=None) -> int:  # fmt: skip
-    """Points y over Omega of the engines' successful rows, marker per engine, colour per b.
-
-    engines: which (default: the time-domain ones); ``bounds`` = (lo column, hi column)
-    draws error bars; returns the number of points.
-    """
-    count = 0
-    for engine in time_domain(rows) if engines is None else engines:
-        marker_, size, filled = marker(rows, engine)
-        sub = _ok(rows[rows.engine == engine], y)
-        for b, group in sub.groupby("b_key", sort=True, dropna=False):
-            colour = colours.get(b, "0.3")
-            yerr = None
-            if bounds is not None:
-                lo, hi = (group[c].to_numpy(float) for c in bounds)
-                yv = group[y].to_numpy(float)
-                yerr = np.nan_to_num(np.vstack([yv - lo, hi - yv]).clip(min=0))
-            laws = set(group.contact_law) - set(PAPER_LAWS)
-            what = ", ".join(sorted(laws)) if laws else f"b = {b:.3g}"
-            text = label(engine, b, group) if label else f"{engine}, {what}"
-            ax.errorbar(group.Omega, group[y], yerr=yerr, fmt=marker_, ms=size, ls="none",
-                        mfc=colour if filled else "none", mec=colour, ecolor=colour,
-                        mew=1.3, capsize=3, label=text, zorder=3)  # fmt: skip
-            count += len(group)
-    return count
-
-
-def _failed_note(frame: pd.DataFrame) -> str:
-    failed = int((frame.status != "ok").sum())
-    return f" ({failed} failed row{'s' * (failed > 1)} not shown)" if failed else ""
-
-
-def _no_data(ax, what: str) -> None:
-    ax.text(0.5, 0.5, f"no successful {what}", ha="center", va="center",
-            transform=ax.transAxes, color="0.4")  # fmt: skip
-
-
-def panels(plt, n: int, nrows: int = 1, height: float = 4.8, width: float = 7.5):
-    """Return a figure of n columns (one per drive kind) and nrows rows; axes as a 2-d array."""
-    fig, axes = plt.subplots(nrows, n, figsize=(width * n, height * nrows), squeeze=False,
-                             sharex="col")  # fmt: skip
-    return fig, axes
-
-
-def legend(ax, outside: bool = False) -> None:
-    """Draw the axes' legend, inside (best place) or to the right of the axes (if any)."""
-    if not ax.get_legend_handles_labels()[0]:
-        return
-    if outside:
-        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    else:
-        ax.legend(fontsize=8)
-
-
-def save(plt, fig, path: Path) -> Path:
-    """Lay out the figure, save it to ``path`` at ``DPI`` dots per inch and close it."""
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
-
-
-OMEGA_LABEL = r"$\Omega = \omega T$ (dimensionless)"
-RESPONSE_LABEL = r"reciprocal response $|R^{-1}| = A_0 / A_N$ (dimensionless)"
-
-
-def response_panel(ax, rows: pd.DataFrame, colours: dict, engines=None,
-                   label=None, column: Column | None = None) -> None:  # fmt: skip
-    """|R^-1| over Omega: continuum theory lines, discrete linear line(s), engine points.
-
-    engines: whose points (default: the time-domain ones). ``column`` (a scene's column)
-    draws its exact discrete linear line instead of the per-b lines of the rows; when
-    neither applies (several N) the linear response rows are points.
-    """
-    engines = tuple(time_domain(rows) if engines is None else engines)
-    Omega = omega_grid(rows.Omega)
-    bs = set(rows.b_key.dropna()) if column is None else {_b_key(column.b)}
-    paper = rows.contact_law.isin(PAPER_LAWS).all() if column is None else column.law is None
-    if paper:  # the lines are the paper law's (another law's references are its rows)
-        theory_lines(ax, Omega, bs, colours)
-    if column is not None:
-        kind = _uniform(rows.drive_kind) or "bead"
-        h = linear.top_response(column, kind, Omega / column.time_scale)
-        ax.plot(Omega, 1 / np.abs(h), "-", lw=0.8, color=colours.get(_b_key(column.b), "C0"),
-                label=f"discrete linear, N = {column.n_beads}, {kind} drive")  # fmt: skip
-    elif not (paper and discrete_lines(ax, Omega, _ok(rows), colours)):
-        models = ("linear",) if paper else ("linear", "continuum")  # their rows as points
-        response = set(rows.loc[rows.model.isin(models), "engine"])
-        engines = (*engines, *[e for e in engines_of(rows) if e in response - set(engines)])
-    if not engine_points(ax, rows, "reciprocal_response", colours, engines, label=label):
-        _no_data(ax, f"points of {', '.join(engines)}")
-    ax.axhline(1.0, color="0.6", lw=0.8)
-    ax.set_xlim(0, Omega[-1])
-    ax.set_ylim(bottom=0)
-    ax.set_xlabel(OMEGA_LABEL)
-    ax.set_ylabel(RESPONSE_LABEL)
-    legend(ax)
-
-
-def _kinds(frame: pd.DataFrame) -> list[str]:
-    return sorted(set(frame.drive_kind)) or ["bead"]
+__all__ = [
+    "agreement_figure",
+    "discrete_reciprocal_response",
+    "engine_colours",
+    "onset_figure",
+    "response_figure",
+    "scene_response_figure",
+]
 
 
 # --- the figures --------------------------------------------------------------------------
 
 
-def response_figure(frame: pd.DataFrame, path: Path) -> Path:
-    """response.png: the paper's figure with the campaign's points, one panel per drive."""
+def rows_verdict(fig, frame: pd.DataFrame) -> None:
+    """Title a figure of rows with how many succeeded (red when some failed)."""
+    failed = int((frame.status != "ok").sum())
+    text = f"{len(frame) - failed} of {len(frame)} rows succeeded"
+    verdict_title(fig, text + (f"; {failed} failed, not drawn" if failed else ""), failed > 0)
+
+
+def response_figure(frame: pd.DataFrame, path: Path, phase: bool = False) -> Path:
+    """response.png: the paper's figure with the campaign's points, one panel per drive.
+
+    ``phase``: the top bead's phase instead (phase.png, ``beadcol.report.verdict_figures``).
+    """
     plt = pyplot()
-    colours = b_colours(frame.b_key)
     kinds = _kinds(frame)
-    fig, axes = panels(plt, len(kinds))
+    fig, axes = panels(plt, len(kinds), height=5.0, width=7.5 if len(kinds) == 1 else 6.5)
     for ax, kind in zip(axes[0], kinds, strict=True):
         rows = frame[frame.drive_kind == kind]
-        response_panel(ax, rows, colours)
-        ax.set_title(f"Reciprocal response, {kind} drive{_failed_note(rows)}")
+        response_panel(ax, rows, phase=phase)
+        what = "Phase of the top bead" if phase else "Reciprocal response"
+        laws = sorted(set(rows.contact_law) - set(PAPER_LAWS))
+        law = f", {laws[0]}" if len(laws) == 1 and rows.contact_law.nunique() == 1 else ""
+        ax.set_title(f"{what}, {kind} drive{law}{_failed_note(rows)}", fontsize=10.5)
+    rows_verdict(fig, frame)
+    figure_legend(fig, axes)
     return save(plt, fig, path)
 
 
-def _pair_values(table: pd.DataFrame, a: str, b: str) -> pd.DataFrame:
-    pair = table[(table.engine_a == a) & (table.engine_b == b)]
-    return pair[np.isfinite(pair.relative_difference.astype(float))].sort_values("Omega")
+RELATIONS = ("round-off", "truncation", "linear response", "continuum, time domain", "continuum")
 
 
-def figure_pairs(table: pd.DataFrame) -> list[tuple[str, str]]:
-    """Return the pairs drawn: the first engine against the others, the references' pairs.
+def _flags(table: pd.DataFrame, column: str, default) -> pd.Series:
+    """Return a boolean column (True/False or their text, read back from CSV), else ``default``."""
+    if column not in table.columns:
+        return pd.Series(default, index=table.index, dtype=object)
+    return table[column].map(lambda x: x if isinstance(x, bool | np.bool_ | float)
+                             else str(x).strip().lower() == "true")  # fmt: skip
 
-    The first engine against the continuum is left out when a linear response engine is
-    there too: the linear vs continuum pair shows the same (finite N) difference.
+
+def comparisons(table: pd.DataFrame) -> pd.DataFrame:
+    """Return the agreement rows with what the verdict figures draw.
+
+    Adds ``gating`` (the ``gates`` column; every row without it), ``ok``, ``modulus_failed``,
+    ``phase_failed`` (unknown without a phase tolerance: False), ``allowed_relative`` (the
+    tolerance on R^-1 as a relative difference) and ``worst`` (max of both scaled errors).
     """
-    pairs = dict.fromkeys(zip(table.engine_a, table.engine_b, table.relation, strict=True))
-    first = next(iter(pairs))[0] if pairs else None
-    references = [(a, b) for a, b, relation in pairs if relation == "continuum"]
-    mine = [(a, b) for a, b, relation in pairs if a == first
-            and (relation != "continuum, time domain" or not references)]  # fmt: skip
-    return mine + references
+    t = table.copy()
+    t["gating"] = _flags(t, "gates", True).astype(bool)
+    t["ok"] = _flags(t, "passed", False).astype(bool)
+    scaled = pd.to_numeric(t.scaled_error, errors="coerce")
+    phased = pd.to_numeric(t.get("phase_scaled_error", np.nan), errors="coerce")
+    modulus = _flags(t, "modulus_passed", True) if "modulus_passed" in t.columns else scaled <= 1
+    t["modulus_failed"] = ~modulus.astype(bool)
+    t["phase_failed"] = (phased > 1) | (~_flags(t, "phase_passed", True).astype(bool))
+    b = np.abs(pd.to_numeric(t.reciprocal_response_b, errors="coerce"))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t["allowed_relative"] = (t.tolerance_atol + t.tolerance_rtol * b) / b
+    t["worst"] = np.fmax(scaled, phased) if "phase_scaled_error" in t.columns else scaled
+    t["relation"] = t.relation.astype(object).where(t.relation.notna(), "").astype(str)
+    return t
+
+
+def verdict_line(table: pd.DataFrame) -> tuple[str, bool]:
+    """('PASS: 12 of 12 gating comparisons within tolerance ...', failed) of agreement rows."""
+    t = table if "gating" in table.columns else comparisons(table)
+    gating, informing = t[t.gating], t[~t.gating]
+    bad = int((~gating.ok).sum())
+    what = "gating comparisons" if "gates" in t.columns else "comparisons"
+    if bad:
+        text = f"FAIL: {bad} of {len(gating)} {what} outside tolerance"
+    else:
+        text = f"PASS: {len(gating)} of {len(gating)} {what} within tolerance"
+    if len(informing):
+        text += f"; {len(informing)} informative ({int((~informing.ok).sum())} outside)"
+    return text, bad > 0 or gating.empty
+
+
+def _dots(ax, y: float, size: float, values, allowed, failed, colours, hollow) -> None:
+    """One pair's row of a dot plot: its cases (offset by Omega), tolerance ticks, failures."""
+    n = len(values)
+    ys = y + (np.linspace(-0.35, 0.35, n) * size if n > 1 else np.zeros(n))
+    x = np.maximum(np.abs(np.asarray(values, float)), ZERO_FLOOR)
+    face = [("none" if h else c) for c, h in zip(colours, hollow, strict=True)]
+    ax.scatter(x, ys, s=22, c=face, edgecolors=colours, linewidths=1.0, zorder=3)
+    ax.plot(np.asarray(allowed, float), ys, "|", color="k", ms=8, mew=1.2, zorder=2)
+    bad = np.asarray(failed, bool)
+    ax.scatter(x[bad], ys[bad], s=90, facecolors="none", edgecolors=FAIL, linewidths=1.6, zorder=4)
+
+
+def _class_title(rows: pd.DataFrame, relation: str) -> tuple[str, bool]:
+    gating, informing = rows[rows.gating], rows[~rows.gating]
+    bad = int((~gating.ok).sum())
+    text = f"{relation or 'no stated relation'}: "
+    parts = [f"{len(gating) - bad} of {len(gating)} gating within tolerance"] if len(gating) else []
+    if len(informing):
+        parts.append(f"{len(informing)} informative, {int((~informing.ok).sum())} outside")
+    return text + "; ".join(parts), bad > 0
+
+
+AGREEMENT_X = (r"|relative difference of $R^{-1}$| (dimensionless)",
+               r"|phase difference| (rad)")  # fmt: skip
 
 
 def agreement_figure(table: pd.DataFrame, path: Path) -> Path:
-    """agreement.png: |relative difference| and the scaled error of the pairs over Omega."""
+    """agreement.png: every pair of engines, grouped by what they differ in (one panel each).
+
+    A dot plot: one line per pair, its cases as dots (coloured by Omega, offset by it),
+    |relative difference of R^-1| left and |phase difference| right on log axes, the pair's
+    tolerance at each case as a black tick, cases outside it ringed red, informative (not
+    gating) cases hollow. The title is the verdict.
+    """
     plt = pyplot()
-    fig, axes = panels(plt, 1, nrows=2, height=3.8, width=10.5)
-    top, bottom = axes[0, 0], axes[1, 0]
-    floored = False
-    drawn = 0
-    for i, (a, b) in enumerate(figure_pairs(table)):
-        pair = _pair_values(table, a, b)
-        if pair.empty:
-            continue
-        colour = f"C{i}"
-        first = pair.iloc[0]
-        rtol, atol, what = first.tolerance_rtol, first.tolerance_atol, first.what_differs
-        rel = np.abs(pair.relative_difference.to_numpy(float))
-        floored |= bool((rel < ZERO_FLOOR).any())
-        passed = int(pair.passed.astype(bool).sum())
-        label = f"{a} vs {b} ({what}): {passed}/{len(pair)} within tolerance"
-        top.plot(pair.Omega, np.maximum(rel, ZERO_FLOOR), "o-", color=colour, ms=5, lw=0.8,
-                 label=label)  # fmt: skip
-        top.axhline(rtol + atol, color=colour, ls="--", lw=1,
-                    label=f"tolerance {a} vs {b}: rtol + atol = {rtol + atol:.2g}")  # fmt: skip
-        bottom.plot(pair.Omega, np.maximum(pair.scaled_error.to_numpy(float), ZERO_FLOOR), "o-",
-                    color=colour, ms=5, lw=0.8, label=f"{a} vs {b}")  # fmt: skip
-        drawn += 1
-    top.set_yscale("log")
-    bottom.set_yscale("log")
-    bottom.axhline(1.0, color="r", lw=1.2, label="tolerance (scaled error = 1)")
-    if not drawn:
-        _no_data(top, "engine pairs")
-    floor_note = f"; exact zeros drawn at {ZERO_FLOOR:g}" if floored else ""
-    top.set_ylabel(f"|relative difference of $R^{{-1}}$| (dimensionless{floor_note})")
-    top.set_title("Agreement between engines; relative tolerance at $|R^{-1}| = 1$ dashed")
-    bottom.set_ylabel(r"scaled error $|a-b| / (atol + rtol |b|)$ (dimensionless)")
-    bottom.set_title("Scaled error: a pair passes at or below 1")
-    bottom.set_xlabel(OMEGA_LABEL)
-    for ax in (top, bottom):
-        legend(ax, outside=True)
+    from matplotlib.colors import Normalize
+    from matplotlib.lines import Line2D
+
+    t = comparisons(table)
+    classes = [r for r in RELATIONS if (t.relation == r).any()]
+    classes += sorted(set(t.relation) - set(RELATIONS))
+    pairs = {c: list(dict.fromkeys(zip(*(t[t.relation == c][k] for k in ("engine_a", "engine_b")),
+                                       strict=True))) for c in classes}  # fmt: skip
+    slots = {
+        c: [
+            max(1.0, ((t.relation == c) & (t.engine_a == a) & (t.engine_b == b)).sum() / 5)
+            for a, b in pairs[c]
+        ]
+        for c in classes
+    }  # a pair's height: 5 cases a line
+    heights = [0.27 * sum(slots[c]) + 1.1 for c in classes]
+    fig = figure(plt, 13, sum(heights) + 1.7)
+    verdict_title(fig, *verdict_line(t))
+    if not classes:
+        _no_data(fig.add_subplot(), "engine pairs")
+        return save(plt, fig, path)
+    Omega = pd.to_numeric(t.get("Omega", np.nan), errors="coerce")
+    finite = Omega[np.isfinite(Omega)]
+    norm = Normalize(finite.min(), finite.max()) if finite.nunique() > 1 else None
+    cmap = plt.get_cmap("viridis")
+    grid = fig.add_gridspec(len(classes) + 1, 2, height_ratios=[*heights, 1.0])
+    limits = _limits(t)
+    for k, relation in enumerate(classes):
+        rows = t[t.relation == relation]
+        left = fig.add_subplot(grid[k, 0])
+        axes = (left, fig.add_subplot(grid[k, 1], sharey=left))
+        centres = np.cumsum(slots[relation]) - np.asarray(slots[relation]) / 2 - 0.5
+        for y, size, (a, b) in zip(centres, slots[relation], pairs[relation], strict=True):
+            pair = rows[(rows.engine_a == a) & (rows.engine_b == b)].sort_values("Omega")
+            colours = [cmap(norm(w)) if norm and np.isfinite(w) else "#1f77b4" for w in pair.Omega]
+            phase_tol = pair.get("phase_tolerance_rad", pd.Series(np.nan, index=pair.index))
+            _dots(axes[0], y, size, pair.relative_difference, pair.allowed_relative,
+                  pair.modulus_failed, colours, ~pair.gating)  # fmt: skip
+            _dots(axes[1], y, size, pair.phase_difference_rad, phase_tol, pair.phase_failed,
+                  colours, ~pair.gating)  # fmt: skip
+        names = [f"{a} vs {b}" for a, b in pairs[relation]]
+        axes[0].set_yticks(centres, names, fontsize=8)
+        axes[0].set_ylim(sum(slots[relation]) - 0.5, -0.5)
+        axes[1].tick_params(labelleft=False)
+        for ax, label, limit in zip(axes, AGREEMENT_X, limits, strict=True):
+            ax.set_xscale("log")
+            ax.set_xlim(*limit)
+            ax.set_xlabel(label)
+            ax.grid(axis="x", color="0.9", lw=0.6)
+        text, failed = _class_title(rows, relation)
+        axes[0].set_title(text, color=FAIL if failed else "black", fontsize=10, loc="left")
+    key = [fig.add_subplot(grid[-1, j]) for j in (0, 1)]
+    key[0].axis("off")
+    proxies = [
+        Line2D([], [], ls="none", marker="o", color="#1f77b4", label="a case (gating)"),
+        Line2D([], [], ls="none", marker="o", mfc="none", color="#1f77b4",
+               label="a case that informs, does not gate"),
+        Line2D([], [], ls="none", marker="|", color="k", ms=9, mew=1.2,
+               label="the pair's tolerance at that case"),
+        Line2D([], [], ls="none", marker="o", mfc="none", mec=FAIL, ms=10, mew=1.6,
+               label="outside its tolerance"),
+    ]  # fmt: skip
+    floor = f"exact zeros at {ZERO_FLOOR:g}"
+    key[0].legend(handles=proxies, loc="center", ncols=2, fontsize=8, title=floor, frameon=False)
+    key[1].axis("off")
+    if norm:
+        cax = key[1].inset_axes((0.0, 0.62, 1.0, 0.22))
+        cbar = fig.colorbar(plt.cm.ScalarMappable(norm, cmap), cax=cax, orientation="horizontal")
+        cbar.set_label(OMEGA_LABEL + "; a pair's dots top to bottom by Omega", fontsize=9)
     return save(plt, fig, path)
+
+
+def _limits(t: pd.DataFrame) -> list[tuple[float, float]]:
+    """Log-axis limits of the relative and the phase differences, the same in every panel."""
+    out = []
+    for cols in (("relative_difference", "allowed_relative"),
+                 ("phase_difference_rad", "phase_tolerance_rad")):  # fmt: skip
+        values = np.abs(np.concatenate([pd.to_numeric(t[c], errors="coerce").to_numpy(float)
+                                        for c in cols if c in t.columns]))  # fmt: skip
+        values = np.maximum(values[np.isfinite(values)], ZERO_FLOOR)
+        lo, hi = (values.min(), values.max()) if values.size else (1e-12, 1.0)
+        out.append((lo / 4, max(hi * 4, lo * 100)))
+    return out
 
 
 def onset_figure(frame: pd.DataFrame, path: Path, threshold: float = FINITE_AMPLITUDE) -> Path:
@@ -325,42 +260,38 @@ def onset_figure(frame: pd.DataFrame, path: Path, threshold: float = FINITE_AMPL
     finite-amplitude regime (A0_c / gamma^2 > threshold) on a grey disc. Bottom: A0_c / gamma^2.
     """
     plt = pyplot()
-    colours = b_colours(frame.b_key)
     kinds = _kinds(frame)
-    fig, axes = panels(plt, len(kinds), nrows=2, height=4.2, width=10.5)
+    fig, axes = panels(plt, len(kinds), nrows=2, height=4.2, width=9.0)
     regime_label = f"finite amplitude: $A_{{0c}}/\\gamma^2 > {threshold:g}$"
+    linear_colour = engine_colours(["linear"])["linear"]
     for j, kind in enumerate(kinds):
         top, bottom = axes[0, j], axes[1, j]
         rows = frame[frame.drive_kind == kind]
         timed = _ok(rows[rows.engine.isin(time_domain(rows))], "Gamma_c")
         Omega = omega_grid(rows.Omega)
-        theory_lines(top, Omega, set(rows.b_key.dropna()), colours)
+        styles = b_styles(rows.b_key)
+        continuum_lines(top, Omega, styles)
         finite = timed[timed.amplitude_over_gamma_squared > threshold]
         if len(finite):
             top.scatter(finite.Omega, finite.Gamma_c, s=320, color="0.82", zorder=1,
                         label=regime_label)  # fmt: skip
         lin = _ok(rows, "Gamma_c_linear").drop_duplicates(["Omega", "b_key", "n_beads"])
-        for b, group in lin.groupby("b_key"):
-            top.plot(group.Omega, group.Gamma_c_linear, "x", ms=8, mew=1.5,
-                     color=colours.get(b, "0.3"),
+        for b, group in lin.sort_values("Omega").groupby("b_key"):
+            top.plot(group.Omega, group.Gamma_c_linear, "x", ls=styles[b][0], lw=0.7, ms=8,
+                     mew=1.5, color=linear_colour,
                      label=f"discrete linear $\\Gamma_c = |R^{{-1}}|$, b = {b:.3g}")  # fmt: skip
-        if not engine_points(
-            top,
-            rows,
-            "Gamma_c",
-            colours,
-            bounds=("Gamma_c_lo", "Gamma_c_hi"),
-            label=lambda e, b, g: f"{e} $\\Gamma_c$ (bisection), b = {b:.3g}",
-        ):
-            _no_data(top, "time-domain onsets")  # fmt: skip
-        top.axhline(1.0, color="r", lw=1, label=r"$\Gamma = 1$")
+        label = lambda e, g: f"{e} $\\Gamma_c$ (bisection)"  # noqa: E731
+        if not engine_points(top, rows, "Gamma_c", bounds=("Gamma_c_lo", "Gamma_c_hi"),
+                             label=label):  # fmt: skip
+            _no_data(top, "time-domain onsets")
+        b_keys(top, rows.b_key)
+        top.axhline(1.0, color=FAIL, lw=1, label=r"$\Gamma = 1$")
         top.set_xlim(0, Omega[-1])
         top.set_ylim(bottom=0)
         top.set_ylabel(r"critical drive $\Gamma_c = A_{0c}\omega^2/g$ (dimensionless)")
         top.set_title(f"Onset of separation, {kind} drive{_failed_note(rows)}")
         legend(top, outside=True)
-        engine_points(bottom, rows, "amplitude_over_gamma_squared", colours,
-                      label=lambda e, b, g: f"{e}, b = {b:.3g}")  # fmt: skip
+        engine_points(bottom, rows, "amplitude_over_gamma_squared")
         top_value = _nanmax_abs(timed.amplitude_over_gamma_squared)
         top_value = max(10 * threshold, 2 * top_value if np.isfinite(top_value) else 0.0)
         bottom.axhspan(threshold, top_value, color="0.9", zorder=0, label=regime_label)
@@ -370,17 +301,87 @@ def onset_figure(frame: pd.DataFrame, path: Path, threshold: float = FINITE_AMPL
         bottom.set_ylabel(r"onset amplitude $A_{0c}/\gamma^2$ (dimensionless)")
         bottom.set_title("Onset amplitude against the static compression scale $\\gamma^2$")
         legend(bottom, outside=True)
+    below = timed_below(frame)
+    verdict_title(fig, below[0], below[1])
     return save(plt, fig, path)
+
+
+def timed_below(frame: pd.DataFrame) -> tuple[str, bool]:
+    """('top bead separates below Gamma = 1 at 27 of 28 onsets ...', any failed row)."""
+    timed = _ok(frame[frame.engine.isin(time_domain(frame))], "Gamma_c")
+    failed = int((frame.status != "ok").sum())
+    text = (
+        f"separation below $\\Gamma = 1$ at {int((timed.Gamma_c < 1).sum())} of {len(timed)} onsets"
+    )
+    return text + (f"; {failed} failed rows, not drawn" if failed else ""), failed > 0
 
 
 def scene_response_figure(scene, rows: list[dict], path) -> Path:
-    """R^-1 over Omega: continuum theory, discrete linear response, engine points at the scene."""
+    """Draw compare's response.png: R^-1 at the scene over Omega, each engine against the first.
+
+    Left: continuum theory, the scene's discrete linear line and every engine's point
+    (nested markers). Right: each engine's |relative difference of R^-1| from the first
+    successful engine on a log axis, with the pair's tolerance as a black tick.
+    """
     plt = pyplot()
     frame = read_frame(pd.DataFrame(rows))
     col = scene.column
-    fig, axes = plt.subplots(figsize=(7, 4.5))
-    response_panel(axes, frame, b_colours(frame.b_key), engines=engines_of(frame), column=col,
-                   label=lambda e, b, g: f"{e}: {g.reciprocal_response.iloc[0]:.6g}")  # fmt: skip
-    axes.set_xlabel(rf"$\Omega = \omega T$ (dimensionless; T = {col.time_scale:.4g} s)")
-    axes.set_title(f"{scene.source}: A0 = {scene.drive.amplitude:.3g} m, Gamma = {scene.Gamma:.3g}")
+    fig, (left, right) = plt.subplots(1, 2, figsize=(13, 4.8), layout="constrained",
+                                      width_ratios=(1.25, 1))  # fmt: skip
+    response_panel(left, frame, engines=engines_of(frame), column=col)
+    left.set_xlabel(rf"$\Omega = \omega T$ (dimensionless; T = {col.time_scale:.4g} s)")
+    lines = [
+        (h, t)
+        for h, t in zip(*left.get_legend_handles_labels(), strict=True)
+        if t.startswith(("continuum", "discrete"))
+    ]  # engines: the right panel's markers
+    if lines:
+        left.legend(*zip(*lines, strict=True), fontsize=8, loc="upper center", ncols=2,
+                    bbox_to_anchor=(0.5, -0.13))  # fmt: skip
+    left.set_title(f"{scene.source}: $A_0$ = {scene.drive.amplitude:.3g} m, "
+                   f"$\\Gamma$ = {scene.Gamma:.3g}, N = {col.n_beads}", fontsize=10)  # fmt: skip
+    verdict_title(fig, *against_first(right, rows))
     return save(plt, fig, path)
+
+
+def against_first(ax, rows: list[dict]) -> tuple[str, bool]:
+    """Draw each row's |R^-1 / R^-1_first - 1| and its tolerance; return (verdict, failed)."""
+    ok = sorted((r for r in rows if usable(r)), key=order)
+    colours, shapes = (
+        engine_colours([r["engine"] for r in rows]),
+        engine_markers([r["engine"] for r in rows]),
+    )
+    if not ok:
+        _no_data(ax, "rows")
+        return "no engine succeeded", True
+    first = ok[0]
+    rank = {e: i for i, e in enumerate(engine_order(r["engine"] for r in ok))}
+    others = sorted(ok[1:], key=lambda r: rank[r["engine"]])
+    ref = float(first["reciprocal_response"])
+    names, bad = [], 0
+    for i, row in enumerate(others):
+        rtol, atol, _ = tolerance(row, first)
+        value = abs(float(row["reciprocal_response"]) / ref - 1)
+        allowed = (atol + rtol * abs(ref)) / abs(ref)
+        fails = not value <= allowed
+        bad += fails
+        ax.plot(max(value, ZERO_FLOOR), i, shapes[row["engine"]], color=colours[row["engine"]],
+                ms=8, mew=1.5, fillstyle="none")  # fmt: skip
+        ax.plot(allowed, i, "|", color="k", ms=12, mew=1.4)
+        if fails:
+            ax.plot(max(value, ZERO_FLOOR), i, "o", ms=15, mfc="none", mec=FAIL, mew=1.6)
+        names.append(f"{row['engine']}: {float(row['reciprocal_response']):.10g}")
+    failed = [r for r in rows if not usable(r)]
+    ax.set_yticks(range(len(names)), names, fontsize=8)
+    ax.set_ylim(max(len(names), 1) - 0.5, -0.5)
+    ax.set_xscale("log")
+    ax.set_xlabel(rf"|relative difference of $R^{{-1}}$ from {first['engine']}| (dimensionless)"
+                  "\nblack ticks: each pair's tolerance")  # fmt: skip
+    ax.grid(axis="x", color="0.9", lw=0.6)
+    n = len(others)
+    text = (f"{n - bad} of {n} engines within tolerance of {first['engine']}" if not bad
+            else f"{bad} of {n} engines outside tolerance of {first['engine']}")  # fmt: skip
+    if failed:
+        text += f"; {len(failed)} failed: " + ", ".join(r["engine"] for r in failed)
+    ax.set_title(f"{first['engine']}: $R^{{-1}}$ = {ref:.10g}", fontsize=10)
+    return text, bool(bad or failed)

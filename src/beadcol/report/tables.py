@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from beadcol.report.agreement import agreement, declared, order, tolerance
+from beadcol.engines.tolerance import RELATIONS
+from beadcol.report.agreement import agreement, declared, order, pair_relation, tolerance
 from beadcol.scene import SceneError
 
 MODEL_COLUMNS = ["model", "scheme"]
@@ -28,13 +29,15 @@ ONSET_COLUMNS = [
 SCENE_COLUMNS = ["case", "Omega", "b", "n_beads", "drive_kind", "Gamma", "amplitude"]
 AGREEMENT_COLUMNS = SCENE_COLUMNS + [
     "scene_id", "engine_a", "engine_b", "reciprocal_response_a", "reciprocal_response_b",
-    "relative_difference", "phase_difference_rad", "scaled_error", "tolerance_rtol",
-    "tolerance_atol", "passed", "relation", "what_differs", "window_spread",
+    "relative_difference", "phase_difference_rad", "scaled_error", "phase_scaled_error",
+    "tolerance_rtol", "tolerance_atol", "phase_tolerance_rad", "modulus_passed", "phase_passed",
+    "passed", "gates", "gate_reason", "relation", "what_differs", "window_spread",
 ]  # fmt: skip
 SUMMARY_COLUMNS = [
-    "engine_a", "engine_b", "cases", "compared", "passed", "failed", "not_compared",
-    "worst_scaled_error", "worst_case", "worst_abs_relative_difference",
-    "worst_abs_phase_difference_rad", "tolerance_rtol", "tolerance_atol", "what_differs",
+    "engine_a", "engine_b", "relation", "gates", "cases", "compared", "passed", "failed",
+    "gating_failed", "not_compared", "worst_scaled_error", "worst_phase_scaled_error",
+    "worst_case", "worst_abs_relative_difference", "worst_abs_phase_difference_rad",
+    "tolerance_rtol", "tolerance_atol", "what_differs",
 ]  # fmt: skip
 ONSET_TABLE_COLUMNS = [
     "case", "Omega", "b", "n_beads", "drive_kind", "engine", "status", "Gamma_c",
@@ -144,12 +147,15 @@ def results_table(frame: pd.DataFrame) -> pd.DataFrame:
     return frame[cols].reset_index(drop=True)
 
 
-def agreement_table(frame: pd.DataFrame) -> pd.DataFrame:
-    """agreement.csv: ``compare.agreement`` of every scene, with the scene's coordinates."""
+def agreement_table(frame: pd.DataFrame, gating=RELATIONS) -> pd.DataFrame:
+    """agreement.csv: ``agreement`` of every scene, with the scene's coordinates.
+
+    ``gating``: the classes that may gate (a campaign's ``[verdict] gating``).
+    """
     parts = []
     for _, scene in frame.groupby("scene_id", sort=False):
         rows = scene.to_dict("records")
-        table = agreement(rows)
+        table = agreement(rows, gating=gating)
         if len(table):
             first = rows[0]
             for col in SCENE_COLUMNS:
@@ -177,15 +183,19 @@ def summary_table(frame: pd.DataFrame, table: pd.DataFrame) -> pd.DataFrame:
             if not cases:
                 continue
             pair = table[(table.engine_a == a) & (table.engine_b == b)]
-            scaled = pair.scaled_error.astype(float)
+            scaled = pair[["scaled_error", "phase_scaled_error"]].astype(float).max(axis=1)
             worst = pair.loc[scaled.idxmax()] if scaled.notna().any() else None
             rtol, atol, what = tolerance(_first(frame, a), _first(frame, b))
+            ok, gates = pair.passed.astype(bool), pair.gates.astype(bool)
             out.append({
-                "engine_a": a, "engine_b": b, "cases": cases, "compared": len(pair),
-                "passed": int(pair.passed.astype(bool).sum()),
-                "failed": int((~pair.passed.astype(bool)).sum()),
-                "not_compared": cases - len(pair),
+                "engine_a": a, "engine_b": b,
+                "relation": pair_relation(_first(frame, a), _first(frame, b)),
+                "gates": bool(gates.any()), "cases": cases, "compared": len(pair),
+                "passed": int(ok.sum()), "failed": int((~ok).sum()),
+                "gating_failed": int((gates & ~ok).sum()), "not_compared": cases - len(pair),
                 "worst_scaled_error": math.nan if worst is None else float(worst.scaled_error),
+                "worst_phase_scaled_error": (math.nan if worst is None
+                                             else float(worst.phase_scaled_error)),
                 "worst_case": "" if worst is None else worst.case,
                 "worst_abs_relative_difference": _nanmax_abs(pair.relative_difference),
                 "worst_abs_phase_difference_rad": _nanmax_abs(pair.phase_difference_rad),

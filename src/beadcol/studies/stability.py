@@ -255,23 +255,15 @@ def _relative(a: float, b: float) -> float:
 def linear_reference(scene: Scene) -> dict:
     """Return the discrete linear response of the scene and whether the linear regime applies.
 
-    strain: largest |dynamic overlap amplitude| / rest overlap over the contacts, from the
-    linear solution; force_ratio: largest |dynamic contact force| / static load.
+    ``linear.regime``: the largest strain and force ratio of the linear solution.
     """
     col, drv = scene.column, scene.drive
-    u = linear.bead_amplitudes(col, drv.kind, drv.omega)
-    du = np.abs(u[:-1] - u[1:]) * drv.amplitude
-    xi = col.rest_overlaps(drv.kind)
-    s, d = col.rest_stiffness(drv.kind)
-    load = (col.n_beads - np.arange(col.n_beads)) * col.mass * col.gravity
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        strain = float(np.max(du / xi))
-        force_ratio = float(np.max(np.abs(s + 1j * drv.omega * d) * du / load))
-        value = float(1.0 / abs(u[-1]))
+    reg = linear.regime(col, drv.kind, drv.omega, drv.amplitude)
+    strain, force_ratio = reg["linear_strain"], reg["linear_force_ratio"]
     applies = bool(strain <= LINEAR_STRAIN and (force_ratio < 1.0 or not col.clip_attractive))
     return {
         "reference": "discrete linear response",
-        "reference_value": value,
+        "reference_value": reg["linear_reciprocal_response"],
         "linear_strain": strain,
         "linear_force_ratio": force_ratio,
         "linear_applies": applies,

@@ -36,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from beadcol.engines import Engine, get, names, run_engine, scene_from_dict
+from beadcol.model.progress import bars_allowed
 from beadcol.scene import SceneError
 from beadcol.studies import files
 from beadcol.tables import write_table
@@ -230,7 +231,8 @@ def cpu_name() -> str:
 def _bar(total: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="run", disable=not enabled, file=sys.stderr, leave=False)
+    disable = not (enabled and bars_allowed())
+    return tqdm(total=total, unit="run", disable=disable, file=sys.stderr, leave=False)
 
 
 def converged(study: Study, cls: type[Engine], work: Path, bar) -> list[dict]:

@@ -16,16 +16,23 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
-from functools import cache
 from importlib import metadata, util
 from pathlib import Path
 
 import numpy as np
 
 from beadcol.engines.base import Row
-from beadcol.engines.external import ExternalCode, failure, read_record, run_code, time_loop
+from beadcol.engines.external import (
+    ExternalCode,
+    TransientProbe,
+    ask,
+    failure,
+    probe_cache,
+    read_record,
+    run_code,
+    time_loop,
+)
 from beadcol.engines.kratos.inputs import Inputs, check, kratos_material, write_inputs
 from beadcol.scene import Scene
 
@@ -35,9 +42,12 @@ DISTRIBUTIONS = ("KratosMultiphysics", "KratosDEMApplication")
 GAMMA_RTOL = 1e-9  # KRATOS' damping ratio against the scene's (the fit's granularity: 1e-13)
 
 
-@cache
+@probe_cache
 def _probe() -> tuple[str, str]:
-    """(version, why KRATOS cannot run here): the distributions, then an import in a subprocess."""
+    """(version, why KRATOS cannot run here): the distributions, then an import in a subprocess.
+
+    An import that a signal or its time limit ended twice is not cached (``probe_cache``).
+    """
     try:
         versions = [metadata.version(name) for name in DISTRIBUTIONS]
     except metadata.PackageNotFoundError as err:
@@ -46,10 +56,10 @@ def _probe() -> tuple[str, str]:
     if util.find_spec("KratosMultiphysics") is None:
         return version, "the KratosMultiphysics module cannot be found"
     try:
-        done = subprocess.run([sys.executable, "-c", "import KratosMultiphysics.DEMApplication"],
-                              capture_output=True, text=True, timeout=120,
-                              stdin=subprocess.DEVNULL)  # fmt: skip
-    except (OSError, subprocess.TimeoutExpired) as err:
+        done = ask([sys.executable, "-c", "import KratosMultiphysics.DEMApplication"], 120)
+    except TransientProbe:
+        raise
+    except RuntimeError as err:
         return version, f"importing KratosMultiphysics.DEMApplication: {err}"
     if done.returncode != 0:
         return version, f"importing KratosMultiphysics.DEMApplication: {failure(done)}"
@@ -63,7 +73,8 @@ class KratosEngine(ExternalCode):
     description = "KRATOS Multiphysics DEM application, in a subprocess"
     scheme = "symplectic-euler+wall-ahead"
     label = "KRATOS"
-    columns = ("kratos_version", "kratos_e_pair", "kratos_e_wall", "kratos_run_s")
+    columns = ("kratos_version", "kratos_e_pair", "kratos_e_wall", "kratos_run_s",
+               "engine_command")  # fmt: skip
     loop_column = "kratos_run_s"
 
     @classmethod
@@ -80,7 +91,13 @@ class KratosEngine(ExternalCode):
     def info(cls) -> list[str]:
         """Name the contact law and the scheme KRATOS runs."""
         return ["law: DEM_D_Hertz_viscous_Coulomb (Hertz; damping none, restitution, tsuji)",
-                "scheme: symplectic Euler, the wall at t_{n+1} in the force at t_n"]  # fmt: skip
+                "scheme: symplectic Euler, the wall at t_{n+1} in the force at t_n",
+                f"runs: {cls.command_text()}"]  # fmt: skip
+
+    @classmethod
+    def commands(cls) -> list[str]:
+        """Return this Python (absolute path) on the runner beside the module."""
+        return [os.path.abspath(sys.executable), str(RUNNER)]
 
     def write(self, scene: Scene, folder: Path) -> Inputs:
         """Write the .mdpa files, materials and parameters (``inputs.write_inputs``)."""
@@ -98,13 +115,17 @@ class KratosEngine(ExternalCode):
         for name in ("top.txt", "gamma.json"):
             (folder / name).unlink(missing_ok=True)
         env = {**os.environ, "OMP_NUM_THREADS": "1"}
-        done = run_code([sys.executable, str(RUNNER)], folder, self.timeout_s, "kratos.log", env)
+        done = run_code(self.commands(), folder, self.timeout_s, "kratos.log", env)
         if done.returncode != 0:
             raise RuntimeError(failure(done))
-        gamma = json.loads((folder / "gamma.json").read_text())
+        try:
+            gamma = json.loads((folder / "gamma.json").read_bytes().decode("utf-8", "replace"))
+            gamma = {c: float(gamma[c]) for c in ("pair", "wall")}
+        except (OSError, ValueError, TypeError, KeyError) as err:
+            raise RuntimeError(f"the runner's gamma.json does not read: {err}") from None
         material = inputs.material
         for contact, wanted in (("pair", material.gamma_pair), ("wall", material.gamma_wall)):
-            if abs(gamma[contact] - wanted) > GAMMA_RTOL * wanted:
+            if not abs(gamma[contact] - wanted) <= GAMMA_RTOL * wanted:
                 raise RuntimeError(f"KRATOS derived the {contact} damping ratio "
                                    f"{gamma[contact]:.17g}, not {wanted:.17g}")  # fmt: skip
         return read_record(folder / "top.txt", inputs.steps, inputs.record_below)

@@ -9,44 +9,67 @@ Each is named in an engines file (``beadcol --engines FILE``, or the environment
     timeout_s = 600                   # optional
 
 It renders the in-process engine's templates, recording the top bead with ``fix ave/time`` to
-a file at 17 digits, runs the command on the deck in its own folder, and measures the heights
-with the same code. Its version is read from the executable's own output.
+a file at 17 digits, runs the command (its programs resolved, ``external.resolve``) on the
+deck in its own folder, and measures the heights with the same code. Its version is read
+from the executable's own output. A name taken by a built-in or a plug-in, and a time limit
+that is not a finite number of seconds in (0, 1e7], are refused when the file is read.
 """
 
 from __future__ import annotations
 
+import math
 import re
-import subprocess
+import shlex
 from datetime import datetime
-from functools import cache
 from pathlib import Path
 
 import numpy as np
 
-from beadcol.engines.external import failure, run_code
+from beadcol.engines.external import (
+    TransientProbe,
+    ask,
+    failure,
+    one_line,
+    probe_cache,
+    read_numbers,
+    resolve,
+    run_code,
+)
 from beadcol.engines.lammps import LammpsEngine
 from beadcol.engines.lammps.deck import Deck
 from beadcol.scene import SceneError
 
 KIND = "lammps-executable"
 KEYS = {"kind", "command", "timeout_s"}
+MAX_TIMEOUT_S = 1e7  # s: a time limit beyond this is a mistake (inf, a typo)
 
 
-@cache
+@probe_cache
 def _probe(command: tuple[str, ...]) -> tuple[str, str]:
-    """Return (version, why it cannot run) of a LAMMPS command line, asked with ``-h``."""
+    """Return (version, why it cannot run) of a LAMMPS command line, asked with ``-h``.
+
+    Why it cannot quotes the command's own last lines of output when it is not LAMMPS; a
+    probe that a signal or its time limit ended twice is not cached (``probe_cache``).
+    """
+    shown = shlex.join(command)
     try:
-        done = subprocess.run([*command, "-h"], capture_output=True, text=True, timeout=60,
-                              stdin=subprocess.DEVNULL)  # fmt: skip
-    except FileNotFoundError:
-        return "", f"{command[0]}: command not found"
-    except (OSError, subprocess.TimeoutExpired) as err:
-        return "", f"{' '.join(command)}: {err}"
-    text = done.stdout + done.stderr
-    banner = re.search(r"Large-scale Atomic/Molecular Massively Parallel Simulator - (.+)", text)
+        done = ask([*command, "-h"])
+    except TransientProbe:
+        raise
+    except RuntimeError as err:
+        return "", str(err)
+    banner = re.search(r"Large-scale Atomic/Molecular Massively Parallel Simulator - ([^\n]*)",
+                       done.output)  # fmt: skip
     if not banner:
-        return "", f"{' '.join(command)}: not LAMMPS (no LAMMPS banner in its -h output)"
-    version = datetime.strptime(banner.group(1)[:11].strip(), "%d %b %Y").strftime("%Y%m%d")
+        said = done.last_lines()
+        return "", (f"{shown}: not LAMMPS (no LAMMPS banner in its -h output; {done.status}"
+                    + (f": {said})" if said else ", no output)"))  # fmt: skip
+    date = banner.group(1)[:11].strip()
+    try:
+        version = datetime.strptime(date, "%d %b %Y").strftime("%Y%m%d")
+    except ValueError:
+        return "", f"{shown}: a LAMMPS banner whose date does not read: {one_line(date, 80)!r}"
+    text = done.output
     missing = [s for s in ("granular", "wall/gran") if not re.search(rf"\b{re.escape(s)}\b", text)]
     if missing:
         return version, f"LAMMPS {version} at {command[0]} lacks {', '.join(missing)} (GRANULAR)"
@@ -58,6 +81,7 @@ class LammpsExecutable(LammpsEngine):
 
     description = "a LAMMPS executable"
     options = LammpsEngine.options
+    columns = (*LammpsEngine.columns, "engine_command")
     record = "file"
     command: tuple[str, ...] = ()
     timeout_s: float = 3600.0
@@ -68,25 +92,33 @@ class LammpsExecutable(LammpsEngine):
         return _probe(cls.command)
 
     @classmethod
+    def commands(cls) -> list[str]:
+        """Return the command line, its program (and an MPI launcher's program) resolved."""
+        return resolve(cls.command)
+
+    @classmethod
     def info(cls) -> list[str]:
-        """Return the command line."""
-        return [f"command: {' '.join(cls.command)}"]
+        """Return the command line, as given and as resolved."""
+        return [f"command: {shlex.join(cls.command)}", f"runs: {cls.command_text()}"]
 
     def simulate(self, deck: Deck) -> tuple[np.ndarray, np.ndarray | None]:
         """Run the executable on the deck; the heights it printed."""
         folder = deck.path.parent
         record = folder / "top.txt"
         record.unlink(missing_ok=True)
-        command = [*self.command, "-in", deck.path.name, "-log", "log.lammps"]
+        command = [*self.commands(), "-in", deck.path.name, "-log", "log.lammps"]
         done = run_code(command, folder, self.timeout_s, "screen.txt")
         why = failure(done, "ERROR")
         if why:
             raise RuntimeError(why)
-        values = np.loadtxt(record, comments="#", ndmin=2) if record.exists() else np.empty((0, 2))
         # fix ave/time writes the step, then the heights, from the first recorded step on
         expected = np.arange(deck.first_recorded, deck.steps + 1)
+        values = read_numbers(record, expected.size)
         if values.shape[0] != expected.size or not np.array_equal(values[:, 0], expected):
             raise RuntimeError(f"recorded {values.shape[0]} samples, expected {expected.size}")
+        columns = 2 + bool(deck.below_id)
+        if values.shape[1] != columns:
+            raise RuntimeError(f"record top.txt has {values.shape[1]} columns, expected {columns}")
         z = np.empty((deck.steps + 1, values.shape[1] - 1))
         z[deck.first_recorded :] = values[:, 1:]
         z[: deck.first_recorded] = values[0, 1:]
@@ -114,11 +146,15 @@ def load(path: str | Path) -> dict[str, type[LammpsExecutable]]:
             raise SceneError(f"{where}.kind: must be {KIND!r}, got {spec.get('kind')!r}")
         command = spec.get("command")
         if not (isinstance(command, list) and command and all(isinstance(c, str) and c
+                                                               and "\x00" not in c
                                                                for c in command)):  # fmt: skip
-            raise SceneError(f"{where}.command: must be a non-empty list of strings")
+            raise SceneError(f"{where}.command: must be a non-empty list of non-empty strings")
         timeout = spec.get("timeout_s", 3600.0)
-        if isinstance(timeout, bool) or not isinstance(timeout, int | float) or timeout <= 0:
-            raise SceneError(f"{where}.timeout_s: must be a positive number of seconds")
+        if (isinstance(timeout, bool) or not isinstance(timeout, int | float)
+                or not math.isfinite(timeout) or not 0 < timeout <= MAX_TIMEOUT_S):  # fmt: skip
+            got = one_line(repr(timeout), 60)
+            raise SceneError(f"{where}.timeout_s: must be a finite number of seconds above 0 "
+                             f"and at most {MAX_TIMEOUT_S:g}, got {got}")  # fmt: skip
         out[name] = type(f"LammpsExecutable_{name}", (LammpsExecutable,), {
             "name": name, "command": tuple(command), "timeout_s": float(timeout),
             "description": f"LAMMPS executable: {' '.join(command)}",

@@ -28,16 +28,23 @@ import math
 import re
 import resource
 import shutil
-import subprocess
 import time
 from dataclasses import dataclass
-from functools import cache
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from beadcol.engines.external import ExternalCode, failure, run_code
+from beadcol.engines.external import (
+    ExternalCode,
+    TransientProbe,
+    ask,
+    failure,
+    probe_cache,
+    read_numbers,
+    resolve,
+    run_code,
+)
 from beadcol.engines.inputs import fill, number
 from beadcol.engines.lammps import LammpsEngine
 from beadcol.engines.lammps.deck import SAFE_PATH, coefficients
@@ -51,21 +58,27 @@ LAWS = ("Hertz with none, viscoelastic, restitution or tsuji damping; Hooke with
         "a constant dashpot (velocity, mass_velocity, tsuji, restitution)")  # fmt: skip
 
 
-@cache
+@probe_cache
 def _probe() -> tuple[str, str]:
-    """Return (version, why it cannot run) of the ``liggghts`` executable."""
+    """Return (version, why it cannot run) of the ``liggghts`` executable.
+
+    A probe that a signal or its time limit ended twice is not cached (``probe_cache``).
+    """
     path = shutil.which(EXECUTABLE)
     if path is None:
         return "", f"{EXECUTABLE}: command not found (apt-get install liggghts)"
     try:
-        done = subprocess.run([path, "-log", "none", "-h"], capture_output=True, text=True,
-                              timeout=60, stdin=subprocess.DEVNULL)  # fmt: skip
-    except (OSError, subprocess.TimeoutExpired) as err:
-        return "", f"{path}: {err}"
-    found = re.search(r"LIGGGHTS \(Version LIGGGHTS-PUBLIC ([\w.]+)", done.stdout + done.stderr)
+        done = ask([path, "-log", "none", "-h"])
+    except TransientProbe:
+        raise
+    except RuntimeError as err:
+        return "", str(err)
+    found = re.search(r"LIGGGHTS \(Version LIGGGHTS-PUBLIC ([\w.]+)", done.output)
     if not found:
-        return "", f"{path}: no LIGGGHTS-PUBLIC banner in its -h output"
-    missing = [s for s in ("mesh/surface", "move/mesh", "wall/gran") if s not in done.stdout]
+        said = done.last_lines()
+        return "", (f"{path}: no LIGGGHTS-PUBLIC banner in its -h output ({done.status}"
+                    + (f": {said})" if said else ", no output)"))  # fmt: skip
+    missing = [s for s in ("mesh/surface", "move/mesh", "wall/gran") if s not in done.output]
     if missing:
         return found.group(1), f"LIGGGHTS {found.group(1)} lacks {', '.join(missing)}"
     return found.group(1), ""
@@ -203,7 +216,8 @@ def run_deck(deck: Deck, timeout_s: float) -> None:
     folder = deck.path.parent
     (folder / "top.txt").unlink(missing_ok=True)
     # (not -screen none: LIGGGHTS 3.8.0 then crashes reading the mesh)
-    command = [EXECUTABLE, "-in", deck.path.name, "-log", "log.liggghts", "-echo", "none"]
+    command = [*resolve([EXECUTABLE]), "-in", deck.path.name, "-log", "log.liggghts", "-echo",
+               "none"]  # fmt: skip
     why = failure(run_code(command, folder, timeout_s, "screen.txt"), "ERROR")
     if why:
         raise RuntimeError(why)
@@ -211,10 +225,10 @@ def run_deck(deck: Deck, timeout_s: float) -> None:
 
 def read_heights(deck: Deck) -> tuple[np.ndarray, np.ndarray | None]:
     """Return the heights (m) of the deck's record: printed displacements from rest, steps 1..n."""
-    path = deck.path.parent / "top.txt"
-    if not path.exists():
-        raise RuntimeError("no record top.txt written")
-    u = np.loadtxt(path, comments="#", ndmin=2)
+    u = read_numbers(deck.path.parent / "top.txt", deck.steps)
+    columns = 1 + bool(deck.below_id)
+    if u.shape[1] != columns:
+        raise RuntimeError(f"record top.txt has {u.shape[1]} columns, expected {columns}")
     u = np.vstack([np.full((1, u.shape[1]), deck.u_start), u])  # step 0: the data file
     if u.shape[0] != deck.steps + 1:
         raise RuntimeError(f"recorded {u.shape[0]} samples, expected {deck.steps + 1}")
@@ -230,7 +244,7 @@ class LiggghtsEngine(ExternalCode):
     scheme = "velocity-verlet-lammps+secant-drive"
     label = "LIGGGHTS"
     inputs_name = "deck"
-    columns = ("liggghts_model",)
+    columns = ("liggghts_model", "engine_command")
 
     @classmethod
     def probe(cls) -> tuple[str, str]:
@@ -252,9 +266,14 @@ class LiggghtsEngine(ExternalCode):
         law_values(scene.column, scene.drive.kind)
 
     @classmethod
+    def commands(cls) -> list[str]:
+        """Return the executable, resolved on PATH."""
+        return resolve([EXECUTABLE])
+
+    @classmethod
     def info(cls) -> list[str]:
         """Return the executable and the laws it expresses."""
-        return [f"executable: {shutil.which(EXECUTABLE)}", f"laws: {LAWS}"]
+        return [f"runs: {cls.command_text()}", f"laws: {LAWS}"]
 
     def write(self, scene: Scene, folder: Path) -> Deck:
         """Write the deck, data file and wall mesh (``render``)."""

@@ -20,14 +20,22 @@ from __future__ import annotations
 
 import re
 import shutil
-import subprocess
-from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from beadcol.engines.base import Row
-from beadcol.engines.external import ExternalCode, failure, read_record, run_code, time_loop
+from beadcol.engines.external import (
+    ExternalCode,
+    TransientProbe,
+    ask,
+    failure,
+    probe_cache,
+    read_record,
+    resolve,
+    run_code,
+    time_loop,
+)
 from beadcol.engines.yade.script import LAWS, Script, render, yade_coefficients
 from beadcol.scene import Scene
 
@@ -36,20 +44,26 @@ EXECUTABLE = "yade"
 SCHEME = "velocity-verlet-lammps+euler-drive"
 
 
-@cache
+@probe_cache
 def _probe() -> tuple[str, str]:
-    """Return (version, why it cannot run) of the ``yade`` executable."""
+    """Return (version, why it cannot run) of the ``yade`` executable.
+
+    A probe that a signal or its time limit ended twice is not cached (``probe_cache``).
+    """
     path = shutil.which(EXECUTABLE)
     if path is None:
         return "", f"{EXECUTABLE}: command not found (apt-get install yade)"
     try:
-        done = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=120,
-                              stdin=subprocess.DEVNULL)  # fmt: skip
-    except (OSError, subprocess.TimeoutExpired) as err:
+        done = ask([path, "--version"], 120)
+    except TransientProbe:
+        raise
+    except RuntimeError as err:
         return "", f"{path} --version: {err}"
-    found = re.search(r"Yade version:\s*(\S+)", done.stdout + done.stderr)
+    found = re.search(r"Yade version:\s*(\S+)", done.output)
     if not found:
-        return "", f"{path}: not Yade (no 'Yade version' in its --version output)"
+        said = done.last_lines()
+        return "", (f"{path}: not Yade (no 'Yade version' in its --version output; "
+                    f"{done.status}" + (f": {said})" if said else ", no output)"))  # fmt: skip
     return found.group(1), ""
 
 
@@ -61,7 +75,7 @@ class YadeEngine(ExternalCode):
     scheme = SCHEME
     label = "Yade"
     inputs_name = "script"
-    columns = ("yade_version", "yade_law", "yade_run_s")
+    columns = ("yade_version", "yade_law", "yade_run_s", "engine_command")
     loop_column = "yade_run_s"
 
     @classmethod
@@ -75,9 +89,14 @@ class YadeEngine(ExternalCode):
         yade_coefficients(scene.column, scene.drive.kind)
 
     @classmethod
+    def commands(cls) -> list[str]:
+        """Return the executable, resolved on PATH, with the options it runs with."""
+        return [*resolve([EXECUTABLE]), "-n", "-j", "1", "-x"]
+
+    @classmethod
     def info(cls) -> list[str]:
         """Return the executable and the laws it expresses."""
-        return [f"executable: {shutil.which(EXECUTABLE)}", f"laws: {LAWS}"]
+        return [f"runs: {cls.command_text()} column.py", f"laws: {LAWS}"]
 
     def write(self, scene: Scene, folder: Path) -> Script:
         """Write the scene's script and its heights (``script.render``)."""
@@ -93,7 +112,7 @@ class YadeEngine(ExternalCode):
         """Run yade on the script; the recorded heights (m) at steps 0..n (and the one's below)."""
         folder = inputs.path.parent
         (folder / "top.txt").unlink(missing_ok=True)
-        command = [EXECUTABLE, "-n", "-j", "1", "-x", inputs.path.name]
+        command = [*self.commands(), inputs.path.name]
         done = run_code(command, folder, self.timeout_s, "yade.log")
         if done.returncode != 0:  # (Yade's output names errors it survives, too)
             raise RuntimeError(failure(done))

@@ -1,0 +1,265 @@
+"""Small things a user hits on the command line: --version, progress bars, --debug, the
+bench's time estimate, and CSV numbers in their shortest exact form."""
+
+from __future__ import annotations
+
+import os
+import re
+import struct
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import beadcol
+from beadcol import cli
+from beadcol.model.progress import ENV, bars_allowed
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def beadcol_cmd(*args, env=None, timeout=120) -> subprocess.CompletedProcess:
+    """``beadcol ARGS`` as a subprocess (standard error a pipe, not a terminal)."""
+    return subprocess.run([sys.executable, "-m", "beadcol.cli", *map(str, args)], cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout, env=env)  # fmt: skip
+
+
+@pytest.fixture
+def clean_env(monkeypatch):
+    """main() writes BEADCOL_PROGRESS into the environment: put it back afterwards."""
+    monkeypatch.delenv(ENV, raising=False)
+    return monkeypatch
+
+
+# --------------------------------------------------------------------------- --version
+
+
+def test_version_prints_the_package_version():
+    done = beadcol_cmd("--version")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == f"beadcol {beadcol.__version__}\n"
+    assert done.stderr == ""
+
+
+# ----------------------------------------------------------------------- progress bars
+
+TINY = """\
+[campaign]
+name = "tiny"
+scene = "scene.toml"
+engines = ["linear"]
+
+[[axis]]
+key = "drive.Omega"
+values = [0.5, 1.0]
+"""
+SCENE = """\
+[column]
+n_beads = 5
+length = 50.0
+kappa = 2000.0
+b = 0.03
+density = 2500.0
+
+[drive]
+kind = "bead"
+amplitude = 1.0e-4
+Omega = 1.0
+"""
+
+
+def test_no_progress_decides_for_the_process_and_its_workers(clean_env):
+    """--no-progress writes BEADCOL_PROGRESS=0, which a process started afterwards reads."""
+    assert cli.main(["--no-progress", "list"]) == 0
+    assert os.environ[ENV] == "0"
+    assert not bars_allowed()
+    code = "from beadcol.model.progress import bars_allowed; print(bars_allowed())"
+    child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert child.stdout.strip() == "False", child.stderr
+
+
+def test_progress_follows_whether_stderr_is_a_terminal(clean_env):
+    clean_env.setattr("beadcol.model.progress.stderr_is_terminal", lambda: True)
+    assert cli.main(["list"]) == 0
+    assert os.environ[ENV] == "1"
+    assert bars_allowed()
+    assert cli.main(["--no-progress", "list"]) == 0  # the flag wins over a terminal
+    assert os.environ[ENV] == "0"
+    clean_env.delenv(ENV)
+    clean_env.setattr("beadcol.model.progress.stderr_is_terminal", lambda: False)
+    assert cli.main(["list"]) == 0
+    assert os.environ[ENV] == "0"
+    assert not bars_allowed()
+
+
+def test_an_explicit_variable_is_kept_unless_no_progress(clean_env):
+    clean_env.setenv(ENV, "1")
+    assert cli.main(["list"]) == 0
+    assert os.environ[ENV] == "1"
+    assert cli.main(["--no-progress", "list"]) == 0
+    assert os.environ[ENV] == "0"
+
+
+def test_the_bars_ask_the_one_decision(clean_env):
+    """The sweep's and the work-precision study's bars are disabled when bars are off."""
+    from beadcol.campaigns.sweep import _bar as sweep_bar
+    from beadcol.studies.workprecision import _bar as study_bar
+
+    for value, disabled in (("0", True), ("1", False)):
+        clean_env.setenv(ENV, value)
+        for bar in (sweep_bar(3, 0, True), study_bar(3, True)):
+            assert bar.disable is disabled
+            bar.close()
+    assert sweep_bar(3, 0, False).disable  # a caller that asks for none gets none
+
+
+def test_a_sweep_into_a_pipe_draws_no_bar(tmp_path):
+    """Standard error a pipe: no bar (BEADCOL_PROGRESS=1 forces it: the control), and none
+    with --no-progress even then."""
+    (tmp_path / "scene.toml").write_text(SCENE)
+    (tmp_path / "tiny.toml").write_text(TINY)
+    unset = {k: v for k, v in os.environ.items() if k != ENV}
+    forced = {**unset, ENV: "1"}
+    runs = {"pipe": ([], unset), "forced": ([], forced), "flag": (["--no-progress"], forced)}
+    with ThreadPoolExecutor(3) as pool:
+        futures = {name: pool.submit(beadcol_cmd, *flags, "sweep", tmp_path / "tiny.toml",
+                                     "--out", tmp_path / name, "--workers", 1, env=env)
+                   for name, (flags, env) in runs.items()}  # fmt: skip
+        done = {name: f.result() for name, f in futures.items()}
+    for name, result in done.items():
+        assert result.returncode == 0, (name, result.stderr)
+    assert "cases: 100%" in done["forced"].stderr
+    assert done["pipe"].stderr == "", done["pipe"].stderr
+    assert done["flag"].stderr == "", done["flag"].stderr
+
+
+# ----------------------------------------------------------------------------- --debug
+
+
+def _boom(args):
+    raise RuntimeError("planted")
+
+
+def test_internal_error_is_one_line_without_debug(clean_env, capsys):
+    clean_env.setattr(cli, "cmd_list", _boom)
+    assert cli.main(["list"]) == cli.EXIT_CHECK
+    err = capsys.readouterr().err
+    assert err == "beadcol: internal error: RuntimeError: planted\n"
+
+
+def test_debug_prints_the_traceback_then_the_line(clean_env, capsys):
+    clean_env.setattr(cli, "cmd_list", _boom)
+    assert cli.main(["--debug", "list"]) == cli.EXIT_CHECK
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback (most recent call last):\n"), err
+    assert 'raise RuntimeError("planted")' in err
+    assert "in _boom" in err
+    assert err.splitlines()[-1] == "beadcol: internal error: RuntimeError: planted"
+
+
+def test_debug_leaves_input_errors_one_line(clean_env, capsys):
+    assert cli.main(["--debug", "run", "no-such-scene"]) == cli.EXIT_INPUT
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "Traceback" not in err
+
+
+# ---------------------------------------------------------------------- bench estimate
+
+
+@pytest.fixture
+def fake_studies(clean_env):
+    """Every study's entry point replaced by one that records its call."""
+    calls = []
+    entry = {"precision": "run_precision", "stability": "run_suite", "speed": "run_speed",
+             "collisions": "run_collisions", "laws": "run_laws",
+             "workprecision": "run_workprecision", "estimates": "run_estimates"}  # fmt: skip
+    assert set(entry) == set(cli.STUDIES)
+    for study, function in entry.items():
+        clean_env.setattr(f"beadcol.studies.{study}.{function}",
+                          lambda out, quick, _s=study: calls.append((_s, quick)))  # fmt: skip
+    return calls
+
+
+def test_every_study_has_an_estimate():
+    assert set(cli.STUDY_SECONDS) == set(cli.STUDIES)
+    for full, quick in cli.STUDY_SECONDS.values():
+        assert 0 < quick <= full
+
+
+def _seconds(text: str) -> float:
+    number, unit = re.fullmatch(r"about (\d+) (s|minutes)", text).groups()
+    return float(number) * (60 if unit == "minutes" else 1)
+
+
+@pytest.mark.parametrize("quick", [False, True])
+def test_bench_says_how_long_before_it_starts(fake_studies, capsys, tmp_path, quick):
+    """One line first: the studies, this run's time, the other mode's, and --only."""
+    args = ["bench", "--out", str(tmp_path / "b")] + (["--quick"] if quick else [])
+    assert cli.main(args) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1] == "--- precision ---"  # before the first study
+    found = re.fullmatch(r"running (\d+) studies( \(--quick\))?: (.*); (about \d+ \w+) on 2 "
+                         r"cores \((in full|--quick): (about \d+ \w+)\); --only NAME runs one",
+                         lines[0])  # fmt: skip
+    assert found, lines[0]
+    count, flag, names, this, other_mode, other = found.groups()
+    assert int(count) == len(cli.STUDIES)
+    assert names == ", ".join(cli.STUDIES)
+    assert bool(flag) is quick
+    assert other_mode == ("in full" if quick else "--quick")
+    full = sum(f for f, _ in cli.STUDY_SECONDS.values())
+    brief = sum(q for _, q in cli.STUDY_SECONDS.values())
+    mine, theirs = (brief, full) if quick else (full, brief)
+    assert abs(_seconds(this) - mine) <= 30
+    assert abs(_seconds(other) - theirs) <= 30
+    assert [s for s, _ in fake_studies] == list(cli.STUDIES)
+    assert all(q is quick for _, q in fake_studies)
+
+
+def test_bench_with_only_runs_without_the_estimate(fake_studies, capsys, tmp_path):
+    assert cli.main(["bench", "--only", "laws", "--out", str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("--- laws ---")
+    assert fake_studies == [("laws", False)]
+
+
+# ---------------------------------------------------------------------- CSV numbers
+
+AWKWARD = [1e-6, 0.1, 1 / 3, 5e-324, 1.7976931348623157e308, -0.0, 2.2250738585072014e-308,
+           0.6004071203688052, 1e-12, 123456789.0, float("inf"), -float("inf")]  # fmt: skip
+
+
+def _bits(x: float) -> bytes:
+    return struct.pack("<d", x)
+
+
+def test_csv_floats_read_back_bit_for_bit(tmp_path):
+    from beadcol.tables import write_table
+
+    frame = pd.DataFrame({"x": AWKWARD + [float("nan")], "label": ["a"] * (len(AWKWARD) + 1)})
+    path = tmp_path / "t.csv"
+    write_table(path, frame)
+    back = pd.read_csv(path)
+    assert [_bits(v) for v in back.x[:-1]] == [_bits(v) for v in AWKWARD]
+    assert pd.isna(back.x.iloc[-1])
+    lines = path.read_text().splitlines()
+    assert lines[1] == "1e-06,a"  # not 9.9999999999999995e-07
+    assert lines[2] == "0.1,a"
+    assert lines[3] == "0.3333333333333333,a"
+    assert lines[6] == "-0.0,a"
+    assert lines[-1] == ",a"  # NaN: an empty field
+
+
+def test_csv_numbers_of_numpy_columns_are_plain(tmp_path):
+    """Columns of numpy floats are written as numbers, never as ``np.float64(...)``."""
+    import numpy as np
+
+    from beadcol.tables import write_table
+
+    path = tmp_path / "t.csv"
+    write_table(path, pd.DataFrame({"x": np.array([1e-6, 2.5]), "n": [1, 2]}))
+    assert path.read_text() == "x,n\n1e-06,1\n2.5,2\n"
