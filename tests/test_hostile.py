@@ -190,7 +190,8 @@ def test_ctrl_c_ends_with_one_line_and_no_process_left(tmp_path):
     command = [sys.executable, "-m", "beadcol.cli", "sweep", str(path), "--out", str(out),
                "--workers", "2"]  # fmt: skip
     proc = subprocess.Popen(command, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)  # fmt: skip
     deadline = time.monotonic() + 60
     while not (workers(proc.pid) and list((out / "cases").glob("*.json"))):
         assert proc.poll() is None
@@ -236,3 +237,8 @@ def test_rows_record_their_versions_and_a_resume_under_others_is_refused(tmp_pat
     assert json.loads((out / "versions.json").read_text())["later"][0]["numpy"] == (
         numpy.__version__
     )
+
+
+def _default_sigint() -> None:
+    """In the child: SIGINT as a terminal's (a shell's background job would ignore it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

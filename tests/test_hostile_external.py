@@ -416,7 +416,8 @@ def test_ctrl_c_kills_the_commands_process_group(tmp_path):
     command = [sys.executable, "-m", "beadcol.cli", "--engines", str(path), "run", "paper",
                *SMALL, "--engine", "slow", "--out", str(tmp_path / "r.csv")]  # fmt: skip
     proc = subprocess.Popen(command, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)  # fmt: skip
     deadline = time.monotonic() + 90
     while len(pids_in(pids)) < 2:
         assert proc.poll() is None, proc.stderr.read()
@@ -491,3 +492,8 @@ def test_a_fake_lammps_scaling_its_heights_fails_the_verdict(tmp_path):
     print(verdict)
     assert verdict.startswith("FAIL: ")
     assert "native vs scaled" in verdict or "scaled vs native" in verdict, verdict
+
+
+def _default_sigint() -> None:
+    """In the child: SIGINT as a terminal's (a shell's background job would ignore it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

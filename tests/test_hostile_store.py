@@ -709,3 +709,73 @@ def test_fuzz_set_and_axis_over_one_quantity_are_refused(tmp_path_factory, data)
     assert message, f"{sets} over the axes {[a['key'] for a in axes]} was accepted"
     (key,) = [k for k in sets if k in QUANTITIES[clash[0]]]
     assert f"set {key}: axis " in message, message
+
+
+def test_report_of_a_fifo_results_table_is_one_line_not_a_hang(tmp_path):
+    """981d7bc: beadcol report read DIR/results.csv and hung when it was a FIFO."""
+    import subprocess
+    import sys
+
+    os.mkfifo(tmp_path / "results.csv")
+    done = subprocess.run([sys.executable, "-m", "beadcol", "report", str(tmp_path)],
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip().endswith("results.csv: a FIFO, not a regular file")
+
+
+def test_engines_with_a_hyphen_resume_without_rerunning(tmp_path):
+    """981d7bc: a case file of native-secant (any engine name with '-') was read as scene id
+    'ID-native', so check reported it and every resume set it aside and ran it again."""
+    import subprocess
+    import sys
+
+    from beadcol.shipped import locate
+
+    scene = locate("scene", "paper")[0]
+    (tmp_path / "c.toml").write_text(
+        f'[campaign]\nname = "c"\nscene = "{scene}"\nengines = ["native", "native-secant"]\n'
+        '[set]\n"column.n_beads" = 4\n"run.transient_periods" = 2\n"run.periods" = 2\n'
+    )
+
+    def beadcol(*args):
+        return subprocess.run([sys.executable, "-m", "beadcol", *map(str, args)],
+                              capture_output=True, text=True, timeout=300)  # fmt: skip
+
+    out = tmp_path / "out"
+    assert beadcol("sweep", tmp_path / "c.toml", "--out", out).returncode == 0
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "cases").iterdir()}
+    again = beadcol("sweep", tmp_path / "c.toml", "--out", out)
+    assert again.returncode == 0, again.stderr
+    assert "set aside" not in again.stdout + again.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "cases").iterdir()} == before
+    assert not (out / "rejected").exists()
+    checked = beadcol("check", out)
+    assert checked.returncode == 0, checked.stdout
+
+
+def test_check_finds_versions_json_that_disagrees_with_the_rows(tmp_path):
+    """981d7bc: a probe killed at sweep start recorded 'liggghts: unavailable' in
+    versions.json while the workers ran every case with 3.8.0, and check passed."""
+    import subprocess
+    import sys
+
+    from beadcol.shipped import locate
+
+    scene = locate("scene", "paper")[0]
+    (tmp_path / "c.toml").write_text(
+        f'[campaign]\nname = "c"\nscene = "{scene}"\nengines = ["native"]\n'
+        '[set]\n"column.n_beads" = 4\n"run.transient_periods" = 2\n"run.periods" = 2\n'
+    )
+    out = tmp_path / "out"
+    run = [sys.executable, "-m", "beadcol"]
+    done = subprocess.run([*run, "sweep", tmp_path / "c.toml", "--out", out], timeout=300)
+    assert done.returncode == 0
+    versions = json.loads((out / "versions.json").read_text())
+    versions["engine native"] = "unavailable: killed by signal 9 (SIGKILL)"
+    (out / "versions.json").write_text(json.dumps(versions))
+    checked = subprocess.run([*run, "check", out], capture_output=True, text=True, timeout=300)
+    assert checked.returncode == 1
+    assert "versions.json says engine native is 'unavailable: killed" in checked.stdout
+    from beadcol import __version__
+
+    assert f"its rows were made with '{__version__}'" in checked.stdout

@@ -124,3 +124,14 @@ def test_hard_glass_beads_need_and_get_hard_particles(tmp_path):
         "hard_particles  yes" in (tmp_path / f"liggghts_{sc.scene_id}" / "in.liggghts").read_text()
     )
     assert relative(code, native) < 1e-6
+
+
+def test_undamped_restitution_is_one_not_a_damping_error():
+    """981d7bc: e = 1 said 'cannot damp this much (beta = -0 >= 1)'."""
+    from beadcol.engines.liggghts import _restitution_for
+
+    assert _restitution_for(0.0, 1e6, 1e-3) == 1.0
+    with pytest.raises(ValueError, match="negative damping"):
+        _restitution_for(-1.0, 1e6, 1e-3)
+    with pytest.raises(ValueError, match="cannot damp this much"):
+        _restitution_for(1e9, 1e6, 1e-3)

@@ -41,7 +41,7 @@ def test_passes_on_the_shipped_baseline(shipped):
     assert set(baseline.engine) == {"lammps", "native"}
     assert baseline.reference_version.notna().all()
     assert set(baseline.reference_engine) == {"lammps"}
-    assert not table.why.fillna("").str.contains("scene changed").any()
+    assert not table.why.astype(str).str.contains("scene changed").any()
     summary = json.loads((out / "summary.json").read_text())
     jsonschema.validate(summary, SCHEMA)
     assert summary["verdict"] == "pass"

@@ -272,7 +272,7 @@ class Store:
                   ("case", row.get("case"), case.label),
                   ("engine", row["engine"], name)]  # fmt: skip
         if not case.key.startswith("onset-"):
-            checks.append(("scene_id", row["scene_id"], case.key.rsplit("-", 1)[0]))
+            checks.append(("scene_id", row["scene_id"], case.key.split("-", 1)[0]))  # hex id
         for column, found, wanted in checks:
             if found != wanted:
                 return f"its {column} {found!r} is not its case's {wanted!r}"

@@ -73,7 +73,7 @@ def check_folder(folder: Path, campaign_file: Path | None = None, rerun: int = 0
             problems.append(f"{path.name}: not a case of this campaign")
     if (folder / "versions.json").exists():
         try:
-            read_versions(folder / "versions.json")
+            problems += _recorded_problems(read_versions(folder / "versions.json"), rows)
         except SceneError as err:
             problems.append(str(err))
     made_with = {(r["engine"], r["versions"], r["engine_version"]) for r in rows.values()}
@@ -227,6 +227,32 @@ def _other_versions(stored: dict, fresh: dict) -> str:
     """'' when both rows were made with the same versions, else what differs, to say so."""
     moved = [c for c in ("engine_version", "versions") if stored.get(c) != fresh.get(c)]
     return f"; the stored row was made with another {' and '.join(moved)}" if moved else ""
+
+
+def _recorded_problems(made: dict, rows: dict[str, dict]) -> list[str]:
+    """versions.json against the rows: each engine's recorded version and command.
+
+    The rows are right (each was made by the process that probed its code); versions.json
+    is what the main process found, once per set (the first, then each of ``later``).
+    """
+    sets = [made, *made.get("later", [])]
+    out = []
+    for engine in sorted({r["engine"] for r in rows.values()}):
+        versions = {str(r["engine_version"]) for r in rows.values() if r["engine"] == engine}
+        recorded = [s[f"engine {engine}"] for s in sets if f"engine {engine}" in s]
+        if recorded and not versions & set(recorded):
+            out.append(f"versions.json says engine {engine} is {' / '.join(recorded)!r}, its "
+                       f"rows were made with {', '.join(sorted(versions))!r}")  # fmt: skip
+        commands = {str(r.get("engine_command", "")) for r in rows.values()
+                    if r["engine"] == engine} - {""}  # fmt: skip
+        if len(commands) > 1:
+            out.append(f"{engine} rows were made by {len(commands)} commands: "
+                       + "; ".join(sorted(commands)))  # fmt: skip
+        listed = {s[f"engine {engine} command"] for s in sets if f"engine {engine} command" in s}
+        if commands and listed and not commands & listed:
+            out.append(f"versions.json says engine {engine} runs {' / '.join(sorted(listed))}, "
+                       f"its rows were made by {', '.join(sorted(commands))}")  # fmt: skip
+    return out
 
 
 def _results_problems(path: Path, rows: dict[str, dict]) -> list[str]:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from beadcol.campaigns.store import NotRegular, read_regular
 from beadcol.engines.tolerance import RELATIONS
 from beadcol.report.agreement import agreement, declared, order, pair_relation, tolerance
 from beadcol.scene import SceneError
@@ -62,10 +63,12 @@ def _b_key(b) -> float:
 def read_results(path: str | Path) -> pd.DataFrame:
     """results.csv, through ``read_frame``; a missing or unreadable file is a SceneError."""
     try:
-        text = Path(path).read_bytes().decode("utf-8")
+        text = read_regular(path).decode("utf-8")  # a FIFO in its place: refused, not read
         frame = pd.read_csv(io.StringIO(text))
     except FileNotFoundError:
         raise SceneError(f"{path}: missing (run beadcol sweep with --out on this folder)") from None
+    except NotRegular as err:
+        raise SceneError(f"{path}: {err.strerror}, not a regular file") from None
     except OSError as err:
         raise SceneError(f"{path}: cannot read: {err.strerror}") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:

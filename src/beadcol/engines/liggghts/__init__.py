@@ -87,8 +87,11 @@ def _probe() -> tuple[str, str]:
 def _restitution_for(c: float, k: float, m_eff: float) -> float:
     """Return e whose LIGGGHTS ``hertz`` damping sqrt(5) |beta(e)| sqrt(k m*) is c (ValueError)."""
     beta = c / math.sqrt(5.0 * k * m_eff)
+    if beta == 0.0:  # no damping (e = 1): LIGGGHTS' restitution 1
+        return 1.0
     if not 0.0 < beta < 1.0:
-        raise ValueError(f"LIGGGHTS' model hertz cannot damp this much (beta = {beta:.6g} >= 1)")
+        raise ValueError(f"LIGGGHTS' model hertz cannot damp this much (beta = {beta:.6g} >= 1)"
+                         if beta >= 1.0 else f"negative damping (beta = {beta:.6g})")  # fmt: skip
     return math.exp(-beta * math.pi / math.sqrt(1.0 - beta * beta))
 
 
