@@ -28,7 +28,7 @@ from pathlib import Path
 from beadcol import engines
 from beadcol.campaigns.campaign import Campaign, CaseSpec
 from beadcol.campaigns.store import FolderLock, Store
-from beadcol.engines.external import ExternalCode
+from beadcol.engines.external import GRACE_S, ExternalCode
 from beadcol.engines.registry import ENGINES_FILE
 from beadcol.model.progress import bars_allowed
 from beadcol.scene import SceneError
@@ -107,6 +107,7 @@ def use_engines_file(shipped: tuple[str, str] | None) -> None:
 def _worker_init(parent: int) -> None:
     """Make a worker die with its parent and leave Ctrl-C to the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _terminated)
     if sys.platform.startswith("linux"):
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     if os.getppid() != parent:  # the parent died before the signal was armed
@@ -250,6 +251,16 @@ def _close(executor: Executor, client) -> None:
         client.close()
 
 
+# Stopping a sweep: a worker's seconds after SIGTERM to end its external code's process group
+# (its own SIGTERM, then SIGKILL after GRACE_S) before it is killed itself.
+STOP_GRACE_S = GRACE_S + 1.0
+
+
+def _terminated(signum, frame) -> None:
+    """In a worker: SIGTERM (the sweep stopping) unwinds the case, which ends its code's group."""
+    raise KeyboardInterrupt
+
+
 def _stop(executor: Executor, client) -> None:
     """Cancel what is pending and end local workers now (an error or Ctrl-C in the main)."""
     if client is not None:
@@ -258,8 +269,14 @@ def _stop(executor: Executor, client) -> None:
         return
     processes = list(getattr(executor, "_processes", {}).values())
     executor.shutdown(wait=False, cancel_futures=True)
+    for process in processes:  # SIGTERM first: a worker ends its external code's group
+        process.terminate()
+    deadline = time.monotonic() + STOP_GRACE_S
     for process in processes:
-        process.kill()
+        process.join(max(0.0, deadline - time.monotonic()))
+    for process in processes:
+        if process.is_alive():
+            process.kill()
     for process in processes:
         process.join(5)
 
