@@ -398,43 +398,9 @@ def test_children_left_behind_by_a_code_that_exited_are_ended(tmp_path, cli):
     assert not wait_gone(pids_in(pids), 2)
 
 
-def test_ctrl_c_kills_the_commands_process_group(tmp_path):
-    """Ctrl-C (the terminal's SIGINT to beadcol's group) left the code's children running:
-    a background ``sleep`` of a shell ignores SIGINT, and the code now has its own group."""
-    pids = tmp_path / "pids"
-    code_ = fake(
-        tmp_path,
-        "slow",
-        f"""
-        sleep 40 &
-        echo $! >> {pids}
-        echo $$ >> {pids}
-        sleep 41
-    """,
-    )
-    path = engines_file(tmp_path, slow=[code_])
-    command = [sys.executable, "-m", "beadcol.cli", "--engines", str(path), "run", "paper",
-               *SMALL, "--engine", "slow", "--out", str(tmp_path / "r.csv")]  # fmt: skip
-    proc = subprocess.Popen(command, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True,
-                            preexec_fn=_default_sigint)  # fmt: skip
-    deadline = time.monotonic() + 90
-    while len(pids_in(pids)) < 2:
-        assert proc.poll() is None, proc.stderr.read()
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err
-    assert not wait_gone(pids_in(pids), 10), "Ctrl-C left the code's processes running"
-
-
-def test_ctrl_c_of_a_sweep_ends_its_workers_codes_groups(tmp_path):
-    """A sweep's Ctrl-C SIGKILLed its workers, so a code's background children outlived it:
-    workers now get SIGTERM first and end their code's group."""
-    from beadcol.shipped import locate
-
+def _interrupted(tmp_path: Path, *argv) -> tuple[int, str, list[int]]:
+    """Run beadcol with an engines file naming a slow fake code (a shell with a background
+    ``sleep``), Ctrl-C its group once the code runs; exit status, stderr, the code's pids."""
     pids = tmp_path / "pids"
     code_ = fake(tmp_path, "slow", f"""
         sleep 40 &
@@ -443,24 +409,7 @@ def test_ctrl_c_of_a_sweep_ends_its_workers_codes_groups(tmp_path):
         sleep 41
     """)  # fmt: skip
     path = engines_file(tmp_path, slow=[code_])
-    (tmp_path / "c.toml").write_text(
-        f'[campaign]\nname = "c"\nscene = "{locate("scene", "paper")[0]}"\n'
-        'engines = ["slow"]\n[set]\n"column.n_beads" = 5\n"run.transient_periods" = 1\n'
-        '"run.periods" = 2\n'
-    )
-    command = [
-        sys.executable,
-        "-m",
-        "beadcol.cli",
-        "--engines",
-        str(path),
-        "sweep",
-        str(tmp_path / "c.toml"),
-        "--out",
-        str(tmp_path / "out"),
-        "--workers",
-        "1",
-    ]
+    command = [sys.executable, "-m", "beadcol.cli", "--engines", str(path), *map(str, argv)]
     proc = subprocess.Popen(command, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True,
                             preexec_fn=_default_sigint)  # fmt: skip
@@ -471,8 +420,33 @@ def test_ctrl_c_of_a_sweep_ends_its_workers_codes_groups(tmp_path):
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    assert not wait_gone(pids_in(pids), 10), "Ctrl-C of a sweep left the code's processes"
+    return proc.returncode, err, pids_in(pids)
+
+
+def test_ctrl_c_kills_the_commands_process_group(tmp_path):
+    """Ctrl-C (the terminal's SIGINT to beadcol's group) left the code's children running:
+    a background ``sleep`` of a shell ignores SIGINT, and the code now has its own group."""
+    code, err, pids = _interrupted(tmp_path, "run", "paper", *SMALL, "--engine", "slow",
+                                   "--out", tmp_path / "r.csv")  # fmt: skip
+    assert code == 130, err
+    assert "Traceback" not in err
+    assert not wait_gone(pids, 10), "Ctrl-C left the code's processes running"
+
+
+def test_ctrl_c_of_a_sweep_ends_its_workers_codes_groups(tmp_path):
+    """A sweep's Ctrl-C SIGKILLed its workers, so a code's background children outlived it:
+    workers now get SIGTERM first and end their code's group."""
+    from beadcol.shipped import locate
+
+    (tmp_path / "c.toml").write_text(
+        f'[campaign]\nname = "c"\nscene = "{locate("scene", "paper")[0]}"\n'
+        'engines = ["slow"]\n[set]\n"column.n_beads" = 5\n"run.transient_periods" = 1\n'
+        '"run.periods" = 2\n'
+    )
+    code, err, pids = _interrupted(tmp_path, "sweep", tmp_path / "c.toml", "--out",
+                                   tmp_path / "out", "--workers", "1")  # fmt: skip
+    assert code == 130, err
+    assert not wait_gone(pids, 10), "Ctrl-C of a sweep left the code's processes"
 
 
 def test_garbage_heights_are_a_failed_row_with_the_reason(tmp_path, cli):
