@@ -97,3 +97,20 @@ def _is_table(value) -> bool:
     return isinstance(value, dict) or (
         isinstance(value, list) and bool(value) and all(isinstance(v, dict) for v in value)
     )
+
+
+@pytest.fixture
+def cli(monkeypatch, capsys):
+    """``beadcol ARGV`` in this process: (exit code, stdout, stderr); an engines file a call
+    names does not outlive the test."""
+    from beadcol.cli import main
+    from beadcol.engines.registry import ENGINES_FILE
+
+    monkeypatch.setenv(ENGINES_FILE, "")
+
+    def call(*argv):
+        code = main([str(a) for a in argv])
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return call

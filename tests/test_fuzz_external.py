@@ -32,7 +32,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import datetime
-import io
 import json
 import math
 import os
@@ -42,21 +41,21 @@ import signal
 import sys
 import tempfile
 import time
-import traceback
 from pathlib import Path
 
 import pytest
 from conftest import toml_key, toml_value
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
+from test_faults import alive
+from test_fuzz import TIMED_OUT
+from test_fuzz import invoke as fuzz_invoke
 
-from beadcol.cli import main
 from beadcol.engines import external
 from beadcol.engines.registry import ENGINES_FILE
 
 LIMIT = float(os.environ.get("BEADCOL_FUZZ_LIMIT", "20"))
 SCALE = float(os.environ.get("BEADCOL_FUZZ_SCALE", "1"))
-TIMED_OUT = "timed out"
 LMP = shutil.which("lmp", path="/usr/bin")
 SMALL = ["--set=column.n_beads=3", "--set=run.transient_periods=1", "--set=run.periods=1"]
 SETTINGS = dict(deadline=None, database=None, phases=[Phase.generate], derandomize=False,
@@ -75,46 +74,16 @@ def rare(draw, percent: int) -> bool:
     return draw(st.integers(0, 99)) >= 100 - percent
 
 
-class _TimeLimit(BaseException):
-    pass
-
-
-def _expire(signum, frame):
-    raise _TimeLimit
-
-
 def invoke(argv: list, cwd: Path, limit: float = LIMIT) -> tuple:
-    """``beadcol ARGV`` in this process, in folder cwd: (exit code, stdout, stderr).
-
-    An uncaught exception is exit 1 with its traceback; the code is ``TIMED_OUT`` past the
-    limit. The engines file a call names does not outlive it.
-    """
-    out, err = io.StringIO(), io.StringIO()
-    old_cwd, old_env = os.getcwd(), os.environ.get(ENGINES_FILE)
-    old_handler = signal.signal(signal.SIGALRM, _expire)
+    """test_fuzz's ``invoke`` (in-process, its time limit), the engines file not outliving it."""
+    old_env = os.environ.get(ENGINES_FILE)
     try:
-        os.chdir(cwd)
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            signal.setitimer(signal.ITIMER_REAL, limit)
-            try:
-                code = main([str(a) for a in argv])
-            except SystemExit as exit_:
-                code = 0 if exit_.code is None else exit_.code
-            except _TimeLimit:
-                code = TIMED_OUT
-            except BaseException:  # noqa: BLE001 - what the interpreter would show
-                err.write(traceback.format_exc())
-                code = 1
-            finally:
-                signal.setitimer(signal.ITIMER_REAL, 0)
+        return fuzz_invoke(argv, cwd, limit=limit)
     finally:
-        signal.signal(signal.SIGALRM, old_handler)
-        os.chdir(old_cwd)
         if old_env is None:
             os.environ.pop(ENGINES_FILE, None)
         else:
             os.environ[ENGINES_FILE] = old_env
-    return code, out.getvalue(), err.getvalue()
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -151,26 +120,14 @@ def shortened(request):
 # --- the rule ---------------------------------------------------------------------------------
 
 
-def _alive(pids: list[int]) -> list[int]:
-    out = []
-    for pid in pids:
-        try:
-            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except (OSError, IndexError):
-            continue
-        if state != "Z":
-            out.append(pid)
-    return out
-
-
 def _left(folder: Path, seconds: float = 3.0) -> list[int]:
     """The processes the fakes recorded (``pids``) that still run after seconds."""
     path = folder / "pids"
     pids = [int(p) for p in path.read_text().split() if p.isdigit()] if path.exists() else []
     deadline = time.monotonic() + seconds
-    while _alive(pids) and time.monotonic() < deadline:
+    while alive(pids) and time.monotonic() < deadline:
         time.sleep(0.05)
-    left = _alive(pids)
+    left = alive(pids)
     for pid in left:  # the violation is reported; the machine is not left busy
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGKILL)

@@ -25,10 +25,8 @@ import time
 from pathlib import Path
 
 import pytest
+from test_faults import wait_gone
 from test_sweep import REPO
-
-from beadcol.cli import main
-from beadcol.engines.registry import ENGINES_FILE
 
 SMALL = ["--set=column.n_beads=5", "--set=run.transient_periods=1", "--set=run.periods=2"]
 BANNER = """\
@@ -72,20 +70,6 @@ def engines_file(folder: Path, **engines) -> Path:
     return path
 
 
-@pytest.fixture
-def cli(monkeypatch, capsys):
-    """``beadcol ARGV`` in this process: (exit code, stdout, stderr); the engines file of a
-    call does not outlive the test."""
-    monkeypatch.setenv(ENGINES_FILE, "")
-
-    def call(*argv):
-        code = main([str(a) for a in argv])
-        out, err = capsys.readouterr()
-        return code, out, err
-
-    return call
-
-
 def beadcol(*args, timeout: float = 120, env: dict | None = None):
     return subprocess.run([sys.executable, "-m", "beadcol.cli", *map(str, args)], cwd=REPO,
                           capture_output=True, text=True, timeout=timeout,
@@ -103,25 +87,6 @@ def one_line(err: str, *words: str) -> str:
     for word in words:
         assert word in lines[0], lines[0]
     return lines[0]
-
-
-def alive(pids: list[int]) -> list[int]:
-    out = []
-    for pid in pids:
-        try:
-            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except (OSError, IndexError):
-            continue
-        if state != "Z":
-            out.append(pid)
-    return out
-
-
-def wait_gone(pids: list[int], seconds: float = 10) -> list[int]:
-    deadline = time.monotonic() + seconds
-    while alive(pids) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return alive(pids)
 
 
 def pids_in(path: Path) -> list[int]:

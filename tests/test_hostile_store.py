@@ -47,7 +47,6 @@ from test_sweep import (
     write,
 )
 
-from beadcol.cli import main
 from beadcol.engines.registry import ENGINES_FILE
 
 SMALL = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1, "run.periods": 2}
@@ -73,19 +72,6 @@ def folder(tmp_path, swept) -> Path:
     shutil.copytree(swept, out)
     write(tmp_path / "fast.toml", FAST)
     return out
-
-
-@pytest.fixture
-def cli(monkeypatch, capsys):
-    """``beadcol ARGV`` in this process: (exit code, stdout, stderr)."""
-    monkeypatch.setenv(ENGINES_FILE, "")
-
-    def call(*argv):
-        code = main([str(a) for a in argv])
-        out, err = capsys.readouterr()
-        return code, out, err
-
-    return call
 
 
 def tree(root: Path) -> dict[str, bytes | str]:

@@ -122,6 +122,7 @@ def _compare(scene, out: Path, names: list[str]) -> int:
     from beadcol.report.agreement import agreement
     from beadcol.report.figures import scene_response_figure
     from beadcol.report.verdict import line as verdict_line
+    from beadcol.report.verdict import worst
     from beadcol.report.verdict_figures import matrix_figure, trajectory_figure
     from beadcol.tables import write_table, write_trajectory
 
@@ -143,11 +144,9 @@ def _compare(scene, out: Path, names: list[str]) -> int:
     say(f"wrote {out}/{', '.join(written)}")
     gating = table[table.gates] if len(table) else table
     failing = gating[~gating.passed] if len(table) else table
-    worst = None
-    if len(failing):
-        worst = failing.loc[failing[["scaled_error", "phase_scaled_error"]].max(axis=1).idxmax()]
-        worst = worst.to_dict() | {"case": scene.scene_id}
-    say(verdict_line(len(failing), len(gating), worst))
+    first = worst(failing) if len(failing) else None
+    first = None if first is None else first.to_dict() | {"case": scene.scene_id}
+    say(verdict_line(len(failing), len(gating), first))
     failed_rows = any(r["status"] != "ok" for r in rows)
     return EXIT_CHECK if failed_rows or len(failing) else EXIT_OK
 

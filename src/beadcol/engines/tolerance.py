@@ -52,7 +52,8 @@ def tolerance(a: Mapping, b: Mapping) -> tuple[float, float, str]:
     return TOLERANCES[relation(a, b)]
 
 
-def _number(x) -> float:
+def number(x) -> float:
+    """Return x as a float (NaN when it is none: an empty CSV field, a string)."""
     try:
         return float(x)
     except (TypeError, ValueError):
@@ -63,8 +64,8 @@ def roundoff(a: Mapping, b: Mapping) -> tuple[float, float, str]:
     """(rtol, atol, what) of the round-off of two rows: from their heights and amplitudes."""
     scales = []
     for row in (a, b):
-        height, amplitude = _number(row.get("top_height")), _number(row.get("amplitude"))
-        r = _number(row.get("reciprocal_response"))
+        height, amplitude = number(row.get("top_height")), number(row.get("amplitude"))
+        r = number(row.get("reciprocal_response"))
         if not (math.isfinite(height) and amplitude > 0):
             return TOLERANCES["round-off"]
         scales.append(abs(height) * max(r if math.isfinite(r) else 1.0, 1.0) / amplitude)

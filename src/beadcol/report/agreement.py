@@ -21,6 +21,7 @@ from beadcol.engines.tolerance import (
     relation,
     roundoff,
 )  # fmt: skip
+from beadcol.engines.tolerance import number as _number
 from beadcol.scene import SceneError
 
 NO_TOLERANCE = (math.nan, math.nan, "no stated tolerance for this pair")
@@ -163,13 +164,6 @@ def _outside(row: Mapping, rtol: float) -> list[str]:
         why.append(f"not steady (error_transient = {transient:.2g} > {rtol:g}: the transient "
                    "doubled moves R^-1)")  # fmt: skip
     return why
-
-
-def _number(x) -> float:
-    try:
-        return float(x)
-    except (TypeError, ValueError):
-        return math.nan
 
 
 def order(row: Mapping) -> tuple:

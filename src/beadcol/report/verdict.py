@@ -39,9 +39,15 @@ def _plain(x):
     return x
 
 
-def _worst(pair: pd.DataFrame) -> pd.Series | None:
-    worst = pair[["scaled_error", "phase_scaled_error"]].astype(float).max(axis=1)
-    return None if worst.isna().all() else pair.loc[worst.idxmax()]
+def worst(pair: pd.DataFrame) -> pd.Series | None:
+    """Return the comparison of largest max(scaled error, phase scaled error) (None: none)."""
+    scaled = pair[["scaled_error", "phase_scaled_error"]].astype(float).max(axis=1)
+    return None if scaled.isna().all() else pair.loc[scaled.idxmax()]
+
+
+def _true(x) -> bool:
+    """Return whether a flag of a table (True, "True" or "true") is set."""
+    return str(x).lower() == "true"
 
 
 def _flag(column: pd.Series) -> pd.Series:
@@ -67,7 +73,7 @@ def summary(frame: pd.DataFrame, table: pd.DataFrame, versions: dict | None = No
     """Return the summary of a report: verdict, counts, pairs, gating failures, versions."""
     gates, passed = _flag(table.gates), _flag(table.passed)
     failing = table[gates & ~passed]
-    worst = _worst(failing) if len(failing) else None
+    first = worst(failing) if len(failing) else None
     classes = {}
     for rel in RELATIONS:
         sub = table[table.relation == rel]
@@ -79,7 +85,7 @@ def summary(frame: pd.DataFrame, table: pd.DataFrame, versions: dict | None = No
     pairs = []
     for (a, b), pair in table.groupby(["engine_a", "engine_b"], sort=False):
         ok, gate = _flag(pair.passed), _flag(pair.gates)
-        w = _worst(pair)
+        w = worst(pair)
         pairs.append({
             "engine_a": a, "engine_b": b, "relation": pair.relation.iloc[0],
             "gates": bool(gate.any()), "compared": len(pair), "gating": int(gate.sum()),
@@ -99,7 +105,7 @@ def summary(frame: pd.DataFrame, table: pd.DataFrame, versions: dict | None = No
         "rows": len(frame), "rows_ok": int((status == "ok").sum()),
         "rows_failed": int((status != "ok").sum()), "rows_tolerance_unmet": unmet,
     }  # fmt: skip
-    text = line(len(failing), counts["gating"], worst)
+    text = line(len(failing), counts["gating"], first)
     if unmet:
         text += f" ({unmet} rows did not meet their run.tolerance)"
     return {
@@ -128,11 +134,11 @@ def junit(table: pd.DataFrame, name: str) -> str:
                        f"{r.tolerance_atol:.3g}); phase difference {r.phase_difference_rad:.3g}"
                        f" rad, scaled error {r.phase_scaled_error:.3g} (tolerance "
                        f"{r.phase_tolerance_rad:.3g} rad)")  # fmt: skip
-            if not _flag(pd.Series([r.gates])).iloc[0]:
+            if not _true(r.gates):
                 ET.SubElement(case, "skipped", message=f"{r.gate_reason}; {numbers}")
                 n_skip += 1
-            elif not _flag(pd.Series([r.passed])).iloc[0]:
-                what = "modulus" if not _flag(pd.Series([r.modulus_passed])).iloc[0] else "phase"
+            elif not _true(r.passed):
+                what = "modulus" if not _true(r.modulus_passed) else "phase"
                 ET.SubElement(case, "failure", message=f"{what} outside tolerance: {numbers}",
                               type="outside tolerance").text = numbers  # fmt: skip
                 n_fail += 1
@@ -186,7 +192,7 @@ def regression_junit(table: pd.DataFrame, name: str) -> str:
         for _, r in sub.iterrows():
             case = ET.SubElement(suite, "testcase", classname=f"{name}.{engine}",
                                  name=f"{r.case} {r.quantity}", time="0")  # fmt: skip
-            if _flag(pd.Series([r.moved])).iloc[0]:
+            if _true(r.moved):
                 text = (
                     f"baseline {r.baseline!r}, now {r.now!r}, difference {r.difference!r} "
                     f"(rtol {r.rtol!r}, atol {r.atol!r})" + (f": {r.why}" if r.why else "")
