@@ -135,14 +135,15 @@ def test_richardson_is_third_order_with_damping(small):
 
 
 def test_richardson_at_a_tolerance_shortens_its_run(small):
-    """At run.tolerance = 1e-6 native-richardson takes half the scene's run: 5.6e-8 from the
-    full run's converged value, estimate 8.5e-8 (its length's error from extrapolated values
-    at both lengths)."""
+    """At run.tolerance = 1e-6 native-richardson takes half the scene's run: 5.7e-8 from the
+    full run's converged value; its step's estimate 2.3e-8 and its length's (against the
+    run twice as long, from extrapolated values at both lengths) 6.3e-8 add to 1.5 x that."""
     row, _ = run_engine("native-richardson", _scene(SMALL, tolerance=1e-6))
     assert "run: 0.5 x the scene's ramp, transient and window" in row["error_method"]
     measured = abs(row["reciprocal_response"] / converged3(small) - 1)
     assert measured < 1e-6
-    assert measured <= row["error_estimate"] <= 3 * measured
+    both = row["error_estimate"] + row["error_transient"]
+    assert row["error_estimate"] < measured <= both <= 3 * measured
 
 
 @pytest.mark.parametrize("engine", ["native", "native-predictor", "lammps"])
@@ -156,29 +157,33 @@ def test_every_time_domain_row_carries_an_honest_estimate(engine, tmp_path):
     assert row["status"] == "ok", row["message"]
     measured = abs(row["reciprocal_response"] / converged(scene) - 1)
     assert math.isnan(row["tolerance"])
-    assert row["error_estimate"] == row["error_step"] + row["error_window"]
+    assert row["error_estimate"] == row["error_step"]
+    assert row["error_transient"] < 1e-2 * measured  # steady: the step's error alone
     assert "Richardson" in row["error_method"]
     assert measured <= row["error_estimate"] <= 3 * measured
 
 
 @pytest.mark.parametrize("engine", ["native", "native-predictor"])
 def test_a_tolerance_run_chooses_its_step_and_length_and_meets_it(engine):
-    """run.tolerance = 1e-4 on a damped column: four times dt_auto and an eighth of the
-    scene's run (3.75 periods of transient, a window of 4), against the scene's full run at
-    dt -> 0: native 8.9e-6 (estimate 1.1e-5: its step error 3.6e-5 and the length's -2.6e-5
-    add), native-predictor 2.6e-5 (estimate 5.2e-5)."""
+    """run.tolerance = 1e-4 on a damped column: a step above dt_auto and an eighth of the
+    scene's run (3.75 periods of transient, a window of 4); against the scene's full run at
+    dt -> 0 the error is within the step's and the length's estimates together. native, the
+    reference, takes the cheapest native scheme by the probe's prediction (at 1e-4 here its
+    own, LAMMPS' order)."""
     auto = _scene(PAPER_30)
     scene = _scene(PAPER_30, tolerance=1e-4)
     row, _ = run_engine(engine, scene)
     assert row["tolerance"] == 1e-4
-    assert row["dt"] > 3 * time_step(auto.column, auto.drive, auto.run)[0]
-    assert row["error_step"] <= 1e-4
-    assert row["error_window"] <= 1e-4
+    assert row["dt"] > time_step(auto.column, auto.drive, auto.run)[0]
+    assert row["error_step"] == row["error_estimate"] <= 1e-4
+    assert row["error_transient"] <= 1e-4
     assert "run: 0.125 x the scene's ramp, transient and window" in row["error_method"]
     assert row["steps"] * row["dt"] < 8 * auto.drive.period  # the scene's: 50 periods
     measured = abs(row["reciprocal_response"] / converged(auto) - 1)
-    assert measured <= row["error_estimate"] <= 3 * measured
-    assert row["error_estimate"] <= row["error_step"] + row["error_window"]
+    assert measured <= row["error_estimate"] + row["error_transient"] <= 1e-4 + 1e-4
+    if engine == "native":
+        assert row["scheme"] == "velocity-verlet-lammps"
+        assert "the cheapest native scheme for run.tolerance" in row["error_method"]
 
 
 def test_frequency_domain_rows_carry_no_step_estimate():

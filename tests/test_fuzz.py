@@ -409,15 +409,16 @@ def row_problems(
         return f"EXIT {code} WITH NO ROWS"
     if engines is not None and sorted(r["engine"] for r in rows) != sorted(engines):
         return f"ROWS FOR {sorted(r['engine'] for r in rows)}, engines asked {sorted(engines)}"
-    failed = [r for r in rows if r["status"] != "ok"]
-    if any(r["status"] not in ("ok", "failed") for r in rows):
-        return f"A ROW WITH STATUS {failed[0]['status']!r}"
-    if any(not r["message"].strip() for r in failed):
-        return "A FAILED ROW WITHOUT A MESSAGE"
+    failed = [r for r in rows if r["status"] == "failed"]
+    odd = [r for r in rows if r["status"] not in ("ok", "unsteady", "failed")]
+    if odd:
+        return f"A ROW WITH STATUS {odd[0]['status']!r}"
+    if any(not r["message"].strip() for r in rows if r["status"] != "ok"):
+        return "A FAILED OR UNSTEADY ROW WITHOUT A MESSAGE"
     if code != (1 if failed else 0):
         return f"EXIT {code} WITH {len(failed)} FAILED ROWS OF {len(rows)}"
     for r in rows:
-        if r["status"] != "ok":
+        if r["status"] == "failed":
             continue
         where = f"{r['engine']} row {r.get('case', '')!s}".strip()
         if n_beads is not None and _float(r["n_beads"]) != n_beads:
@@ -438,6 +439,7 @@ def row_problems(
             transient, periods = timing
             dt, steps, omega = _float(r["dt"]), _float(r["steps"]), _float(r["omega"])
             period = 2 * math.pi / omega
+            transient = max(transient, _float(r.get("transient_periods", transient)))
             window = steps * dt - transient * period
             if window < period - 2 * dt:
                 return (

@@ -86,7 +86,7 @@ def cmd_run(args) -> int:
     for name, (z, dt) in trajectories.items():
         write_trajectory(out.with_name(f"{out.stem}_trajectory_{name}.csv"), z, dt)
     say(f"wrote {out}")
-    return EXIT_CHECK if any(r["status"] != "ok" for r in rows) else EXIT_OK
+    return EXIT_CHECK if any(r["status"] == "failed" for r in rows) else EXIT_OK
 
 
 def cmd_compare(args) -> int:
@@ -147,7 +147,7 @@ def _compare(scene, out: Path, names: list[str]) -> int:
     first = worst(failing) if len(failing) else None
     first = None if first is None else first.to_dict() | {"case": scene.scene_id}
     say(verdict_line(len(failing), len(gating), first))
-    failed_rows = any(r["status"] != "ok" for r in rows)
+    failed_rows = any(r["status"] == "failed" for r in rows)
     return EXIT_CHECK if failed_rows or len(failing) else EXIT_OK
 
 
@@ -174,9 +174,11 @@ def cmd_sweep(args) -> int:
     campaign = _load_campaign(args.campaign)
     rows = sweep(campaign, args.out, args.workers, args.scheduler, args.retry_failed,
                  new_versions=args.new_versions)  # fmt: skip
-    failed = sum(r["status"] != "ok" for r in rows)
-    say(f"{len(rows)} cases, {failed} failed runs: wrote {Path(args.out) / 'results.csv'} "
-        f"(the verdict: beadcol report {args.out})")  # fmt: skip
+    failed = sum(r["status"] == "failed" for r in rows)
+    unsteady = sum(r["status"] == "unsteady" for r in rows)
+    also = f", {unsteady} unsteady" if unsteady else ""
+    say(f"{len(rows)} cases, {failed} failed runs{also}: wrote "
+        f"{Path(args.out) / 'results.csv'} (the verdict: beadcol report {args.out})")  # fmt: skip
     return EXIT_CHECK if failed else EXIT_OK
 
 

@@ -31,7 +31,7 @@ KEYS = {
         "gravity", "clip_attractive", "length_convention",
     },
     "drive": {"kind", "amplitude", "Gamma", "omega", "Omega", "frequency", "phase", "ramp_periods"},
-    "run": {"transient_periods", "periods", "dt", "tolerance"},
+    "run": {"transient_periods", "periods", "dt", "tolerance", "steady"},
     "measure": {"response", "separation", "trajectory", "window"},
     "contact": {
         "law", "damping", "young", "poisson", "wall_young", "wall_poisson", "k_n", "wall_k_n",
@@ -93,7 +93,13 @@ class Scene:
         out = {f"column.{k}": v for k, v in asdict(self.column).items()
                if not (k == "law" and v is None)}  # the paper's law: ids as before  # fmt: skip
         out.update({f"drive.{k}": v for k, v in asdict(self.drive).items()})
-        out.update({f"run.{k}": v for k, v in asdict(self.run).items()})
+        out.update(
+            {
+                f"run.{k}": v
+                for k, v in asdict(self.run).items()
+                if not (k == "steady" and v is None)
+            }
+        )  # automatic: ids as before
         for section, values in self.options.items():
             out.update({f"{section}.{k}": v for k, v in values.items()})
         return out
@@ -360,11 +366,19 @@ def scene_from_dict(data: dict, source: str = "<scene>",
             run.fail("tolerance", f"must be a relative error below 1, got {tolerance!r}")
         if dt is not None:
             run.fail("tolerance", 'chooses the step: give dt = "auto" with it')
+    steady = None  # automatic: run.tolerance, else engines.accuracy.STEADY
+    if run.table.get("steady") is False:
+        steady = math.inf  # off: measured after the scene's transient, whatever it is
+    elif "steady" in run.table:
+        steady = run.number("steady", positive=True)
+        if not steady < 1:
+            run.fail("steady", f"must be a relative change below 1 (or false), got {steady!r}")
     measure = Run(
         transient_periods=transient,
         periods=periods,
         dt=dt,
         tolerance=tolerance,
+        steady=steady,
         window=mea.choice("window", WINDOWS, "hann"),
         response=mea.boolean("response", True),
         separation=mea.boolean("separation", True),

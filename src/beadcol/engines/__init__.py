@@ -62,6 +62,6 @@ def run_engine(
     rinv = row.get("reciprocal_response")
     measured = scene.run.response or not cls.time_domain
     finite = isinstance(rinv, float | int) and 0 < rinv < math.inf
-    if row["status"] == "ok" and measured and not finite:
+    if row["status"] != "failed" and measured and not finite:
         return instance.failed(row, f"{cls.name} gave R^-1 = {rinv!r}, not finite and positive")
     return Outcome(row, trajectory)

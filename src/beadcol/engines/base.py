@@ -29,7 +29,8 @@ COLUMNS = [
     "dt_bound", "clip_attractive", "length_convention", "model", "scheme", "window", "source",
     "versions", "contact_law", "tolerance", "error_estimate", "error_step", "error_window",
     "error_method", "error_phase", "error_transient", "top_height", "linear_strain",
-    "linear_force_ratio", "linear_reciprocal_response",
+    "linear_force_ratio", "linear_reciprocal_response", "ramp_periods", "transient_periods",
+    "periods", "twin_engine", "twin_reciprocal_response", "twin_response_phase",
 ]  # fmt: skip
 # The type of each column in a stored row (floats may be NaN; JSON gives ints for whole floats).
 COLUMN_TYPES: dict[str, type | tuple[type, ...]] = {
@@ -43,7 +44,7 @@ COLUMN_TYPES: dict[str, type | tuple[type, ...]] = {
                      "dt_bound"], (int, float)),
     **dict.fromkeys(["separated", "clip_attractive"], bool),
 }  # fmt: skip
-STATUSES = ("ok", "failed")
+STATUSES = ("ok", "unsteady", "failed")  # unsteady: measured, not steady (``accuracy``)
 REGIME = ("linear_strain", "linear_force_ratio", "linear_reciprocal_response")
 PACKAGES = ("beadcol", "numpy", "numba", "scipy", "pandas")
 
@@ -172,7 +173,10 @@ def base_row(scene: Scene, engine: str, model: str = "", scheme: str = "") -> Ro
         "error_step": math.nan, "error_window": math.nan, "error_method": "",
         "error_phase": math.nan, "error_transient": math.nan,
         "top_height": float(col.rest_heights(drv.kind)[-1]),
-        **_regime(scene),
+        **_regime(scene), "ramp_periods": drv.ramp_periods,
+        "transient_periods": scene.run.transient_periods, "periods": scene.run.periods,
+        "twin_engine": "", "twin_reciprocal_response": math.nan,
+        "twin_response_phase": math.nan,
     }  # fmt: skip
 
 

@@ -42,7 +42,7 @@ import numpy as np
 
 from beadcol.engines import accuracy
 from beadcol.engines.base import Engine, Outcome, Row
-from beadcol.engines.native import TWINS
+from beadcol.engines.native import TWIN_ENGINES, TWINS
 from beadcol.model.response import response_from_samples
 from beadcol.scene import Scene
 
@@ -603,7 +603,7 @@ class ExternalCode(Engine):
         plan = None
         twin = TWINS.get(row["scheme"])
         if scene.run.response and twin is not None:  # the step and its error, by the twin
-            plan = accuracy.plan(scene, twin)
+            plan = accuracy.plan(accuracy.own_step(scene), twin)
             scene = plan.scene
             start = time.perf_counter()
         try:
@@ -630,6 +630,10 @@ class ExternalCode(Engine):
         outcome = measure_heights(row, scene, inputs.dt, inputs.first_measured, z, below)
         if plan is not None and outcome.row["status"] == "ok":
             accuracy.error_columns(outcome.row, plan)
+            if plan.twin.status == "ok":  # the twin at this row's step: its round-off pair
+                outcome.row.update(twin_engine=TWIN_ENGINES[row["scheme"]],
+                                   twin_reciprocal_response=plan.twin.reciprocal_response,
+                                   twin_response_phase=plan.twin.response_phase)  # fmt: skip
         return outcome
 
 

@@ -29,6 +29,7 @@ class NativeEngine(Engine):
     scheme = "velocity-verlet-lammps"
     motion = "exact"  # the scheme variant (``solver.SCHEMES``)
     extrapolate = False  # report Richardson's extrapolation of dt and 2 dt (``accuracy``)
+    reference = True  # under run.tolerance: the cheapest native scheme (``accuracy.cheapest``)
 
     @classmethod
     def version(cls) -> str:
@@ -44,9 +45,12 @@ class NativeEngine(Engine):
         and under ``run.tolerance`` the runs that choose dt.
         """
         row = self.row(scene)
-        plan = None
+        plan, motion, extrapolate, chosen = None, self.motion, self.extrapolate, ""
+        if scene.run.response and scene.run.tolerance is not None and self.reference:
+            (motion, extrapolate), chosen = accuracy.cheapest(scene)
+            row["scheme"] = SCHEMES[motion, extrapolate]
         if scene.run.response:
-            plan = accuracy.plan(scene, self.motion, progress, self.extrapolate)
+            plan = accuracy.plan(scene, motion, progress, extrapolate)
             res = plan.twin
         else:
             res = simulate(scene.column, scene.drive, scene.run, progress, self.motion)
@@ -57,6 +61,8 @@ class NativeEngine(Engine):
             if plan.value is not None:
                 row["reciprocal_response"], row["response_phase"] = plan.value
             accuracy.error_columns(row, plan)
+            if chosen:
+                row["error_method"] = f"{chosen}; {row['error_method']}"
         return Outcome(row, res.trajectory)
 
 
@@ -71,6 +77,7 @@ class NativeSecant(NativeEngine):
     description = "native, the driver's velocity the secant of its positions (LIGGGHTS' wall)"
     scheme = "velocity-verlet-lammps+secant-drive"
     motion = "secant"
+    reference = False
 
 
 class NativeEuler(NativeEngine):
@@ -84,6 +91,7 @@ class NativeEuler(NativeEngine):
     description = "native, the driver advanced by forward Euler (Yade's harmonic motion)"
     scheme = "velocity-verlet-lammps+euler-drive"
     motion = "euler"
+    reference = False
 
 
 class NativeAhead(NativeEngine):
@@ -97,6 +105,7 @@ class NativeAhead(NativeEngine):
     description = "native, symplectic Euler with the driver at t + dt (KRATOS' rigid face)"
     scheme = "symplectic-euler+wall-ahead"
     motion = "ahead"
+    reference = False
 
 
 class NativePredictor(NativeEngine):
@@ -110,6 +119,7 @@ class NativePredictor(NativeEngine):
     description = "native, second order with damping: damping velocities predicted to t_n"
     scheme = "velocity-verlet+predictor"
     motion = "predictor"
+    reference = False
 
 
 class NativeRichardson(NativePredictor):
@@ -130,6 +140,8 @@ class NativeRichardson(NativePredictor):
 # (the error estimate of an external code's row comes from its twin, ``accuracy.plan``).
 NATIVE = (NativeEngine, NativeSecant, NativeEuler, NativeAhead, NativePredictor)
 TWINS = {cls.scheme: cls.motion for cls in NATIVE}
+TWIN_ENGINES = {cls.scheme: cls.name for cls in NATIVE}
+SCHEMES = {(cls.motion, cls.extrapolate): cls.scheme for cls in (*NATIVE, NativeRichardson)}
 
 # the schedule of a scene, computed once: short runs are repeated many times
 _schedule = lru_cache(maxsize=64)(schedule)

@@ -42,14 +42,17 @@ class Run:
 
     transient_periods: drive periods discarded first; periods: drive periods measured;
     dt: time step (s) or None for the automatic one; tolerance: the relative error of R^-1 the
-    step is chosen for (``engines.accuracy``; dt None), or None; window: "hann" or "rectangular";
-    response, separation, trajectory: what to measure (trajectory: z(t) of the top bead).
+    step is chosen for (``engines.accuracy``; dt None), or None; steady: the relative change
+    of R^-1 with the transient doubled the run must reach before it is measured (None: the
+    tolerance, else ``accuracy.STEADY``; inf: no test, the scene's transient); window: "hann"
+    or "rectangular"; response, separation, trajectory: what to measure (trajectory: z(t) of the top bead).
     """
 
     transient_periods: float = 20.0
     periods: float = 20.0
     dt: float | None = None
     tolerance: float | None = None
+    steady: float | None = None
     window: str = "hann"
     response: bool = True
     separation: bool = True

@@ -55,7 +55,14 @@ def declared(row: Mapping) -> dict:
 def pair_relation(a: Mapping, b: Mapping) -> str:
     """Return what two rows' engines differ in ('' when one of them is unknown)."""
     da, db = declared(a), declared(b)
-    return relation(da, db) if da["model"] and db["model"] else ""
+    if not (da["model"] and db["model"]):
+        return ""
+    what = relation(da, db)
+    steps = [_number(r.get("dt")) for r in (a, b)]
+    if what == "round-off" and all(map(math.isfinite, steps)) and (
+            steps[0] != steps[1] or not same_run(a, b)):  # fmt: skip
+        return "truncation"  # one scheme at two steps or lengths (a tolerance's reference)
+    return what
 
 
 def tolerance(a: Mapping, b: Mapping) -> tuple[float, float, str]:
@@ -74,13 +81,20 @@ def tolerance(a: Mapping, b: Mapping) -> tuple[float, float, str]:
         estimates = [_number(r.get("error_estimate")) for r in (a, b)]
         if all(map(math.isfinite, estimates)):
             rtol, atol, _ = roundoff(a, b)
-            return sum(estimates) + rtol, atol, ESTIMATED
+            lengths = _estimates(a, b, "error_transient") if not same_run(a, b) else 0.0
+            return sum(estimates) + lengths + rtol, atol, ESTIMATED
     rtol, atol, what = TOLERANCES.get(relation, NO_TOLERANCE)
-    if relation in REFERENCES:  # the time-domain rows' own step and window errors on top
-        own = _estimates(a, b, "error_estimate")
+    if relation in REFERENCES:  # the time-domain rows' own step and length errors on top
+        own = _estimates(a, b, "error_estimate") + _estimates(a, b, "error_transient")
         if own:
             return rtol + own, atol, f"{what} (+ the rows' error estimates, {own:.2g})"
     return rtol, atol, what
+
+
+def same_run(a: Mapping, b: Mapping) -> bool:
+    """Whether two rows measured the same length of run (ramp, transient, window)."""
+    keys = ("ramp_periods", "transient_periods", "periods")
+    return all(_number(a.get(k)) == _number(b.get(k)) for k in keys)
 
 
 def _estimates(a: Mapping, b: Mapping, column: str) -> float:
@@ -102,17 +116,21 @@ def phase_allowed(a: Mapping, b: Mapping, rtol: float, atol: float) -> float:
     if relation == "truncation":
         estimates = [_number(r.get("error_phase")) for r in (a, b)]
         if all(map(math.isfinite, estimates)):
-            return sum(estimates) + phase_tolerance(*roundoff(a, b)[:2], rb)
+            lengths = _estimates(a, b, "error_transient") if not same_run(a, b) else 0.0
+            return sum(estimates) + lengths + phase_tolerance(*roundoff(a, b)[:2], rb)
     if relation in REFERENCES:  # the reference's own allowance, the rows' phase errors on top
         ref_rtol, ref_atol, _ = TOLERANCES[relation]
-        return phase_tolerance(ref_rtol, ref_atol, rb) + _estimates(a, b, "error_phase")
+        own = _estimates(a, b, "error_phase") + _estimates(a, b, "error_transient")
+        return phase_tolerance(ref_rtol, ref_atol, rb) + own
     return phase_tolerance(rtol, atol, rb)
 
 
 def gate(a: Mapping, b: Mapping, gating=RELATIONS) -> tuple[bool, str]:
     """Whether a pair's comparison gates the verdict, and why (b the reference).
 
-    Round-off and truncation pairs gate (when ``gating`` has their class). A pair with a
+    Round-off and truncation pairs gate (when ``gating`` has their class). A row with status
+    ``unsteady`` is not comparable with a reference, nor with a row of another run length. A
+    pair with a
     reference (linear response, continuum) gates only where its time-domain rows are in the
     reference's regime: not separated, the linear solution's strain at most
     ``LINEAR_STRAIN`` (and a clipped contact never asked to pull), the window steady to the
@@ -123,6 +141,10 @@ def gate(a: Mapping, b: Mapping, gating=RELATIONS) -> tuple[bool, str]:
     relation = pair_relation(a, b)
     if relation not in gating:
         return False, f"informs: the campaign gates {', '.join(gating) or 'no class'}"
+    unsteady = [f"{r.get('engine')} {r.get('message') or 'not steady'}" for r in (a, b)
+                if r.get("status") == "unsteady"]  # fmt: skip
+    if unsteady and (relation in REFERENCES or not same_run(a, b)):
+        return False, f"not comparable: {'; '.join(unsteady)}"
     if relation not in REFERENCES:
         return True, f"{relation} pairs gate"
     why = []
@@ -177,8 +199,8 @@ def _finite(x) -> bool:
 
 
 def usable(row: Mapping) -> bool:
-    """Return True for a row that succeeded and measured a finite reciprocal response."""
-    return row.get("status") == "ok" and _finite(row.get("reciprocal_response"))
+    """Return True for a row that measured a finite reciprocal response (ok or unsteady)."""
+    return row.get("status") in ("ok", "unsteady") and _finite(row.get("reciprocal_response"))
 
 
 def wrap_phase(dphi: float) -> float:
@@ -233,9 +255,44 @@ def pair_agreement(a: Mapping, b: Mapping, gating=RELATIONS) -> dict:
 
 
 def pairs(rows: list[Mapping]):
-    """Every pair (a, b) of usable rows, b the reference (``order``)."""
-    ok = sorted((r for r in rows if usable(r)), key=order)
-    return itertools.combinations(ok, 2)
+    """Every pair (a, b) of usable rows and their twins (``twins``), b the reference."""
+    ok = [r for r in rows if usable(r)]
+    return itertools.combinations(sorted(ok + twins(ok), key=order), 2)
+
+
+def twins(rows: list[Mapping]) -> list[dict]:
+    """Return the twin run of each external row no row of the case ran, as a row of its own.
+
+    An external code's row carries its native twin's R^-1 and phase at its own step and
+    length (``twin_*``, from its error estimate's runs); where no row of the case has that
+    scheme, step and length (a tolerance sets the reference's step apart), the twin is
+    compared as the row "<twin engine> (twin)", at round-off.
+    """
+    out = []
+    for row in rows:
+        r = _number(row.get("twin_reciprocal_response"))
+        if not math.isfinite(r):
+            continue
+        ran = [
+            o
+            for o in rows
+            if o is not row
+            and o.get("scheme") == row.get("scheme")
+            and _number(o.get("dt")) == _number(row.get("dt"))
+            and same_run(o, row)
+        ]
+        if not ran:
+            out.append(
+                dict(
+                    row,
+                    engine=f"{row['twin_engine']} (twin)",
+                    reciprocal_response=r,
+                    response_phase=row.get("twin_response_phase"),
+                    wall_time_s=math.nan,
+                    twin_reciprocal_response=math.nan,
+                )
+            )
+    return out
 
 
 def agreement(rows: list[dict], trajectories: dict | None = None, amplitude: float = 1.0,

@@ -58,8 +58,10 @@ __all__ = [
 
 def rows_verdict(fig, frame: pd.DataFrame) -> None:
     """Title a figure of rows with how many succeeded (red when some failed)."""
-    failed = int((frame.status != "ok").sum())
+    failed = int((frame.status == "failed").sum())
+    unsteady = int((frame.status == "unsteady").sum())
     text = f"{len(frame) - failed} of {len(frame)} rows succeeded"
+    text += f" ({unsteady} not steady)" if unsteady else ""
     verdict_title(fig, text + (f"; {failed} failed, not drawn" if failed else ""), failed > 0)
 
 
@@ -309,7 +311,7 @@ def onset_figure(frame: pd.DataFrame, path: Path, threshold: float = FINITE_AMPL
 def timed_below(frame: pd.DataFrame) -> tuple[str, bool]:
     """('top bead separates below Gamma = 1 at 27 of 28 onsets ...', any failed row)."""
     timed = _ok(frame[frame.engine.isin(time_domain(frame))], "Gamma_c")
-    failed = int((frame.status != "ok").sum())
+    failed = int((frame.status == "failed").sum())
     text = (
         f"separation below $\\Gamma = 1$ at {int((timed.Gamma_c < 1).sum())} of {len(timed)} onsets"
     )

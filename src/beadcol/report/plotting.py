@@ -313,7 +313,7 @@ def b_keys(ax, bs) -> None:
 
 
 def _failed_note(frame: pd.DataFrame) -> str:
-    failed = int((frame.status != "ok").sum())
+    failed = int((frame.status == "failed").sum())
     return f" ({failed} failed row{'s' * (failed > 1)} not shown)" if failed else ""
 
 

@@ -19,8 +19,8 @@ MODEL_COLUMNS = ["model", "scheme"]
 # report_results.csv: the main columns, then the onset columns when present.
 MAIN_COLUMNS = [
     "case", "engine", "status", "n_beads", "drive_kind", "Omega", "b", "Gamma", "amplitude",
-    "reciprocal_response", "response_phase", "response_spread", "dt", "steps", "wall_time_s",
-    "engine_version", "message",
+    "reciprocal_response", "response_phase", "response_spread", "dt", "steps",
+    "transient_periods", "wall_time_s", "engine_version", "message",
 ]  # fmt: skip
 ONSET_COLUMNS = [
     "Gamma_c", "Gamma_c_lo", "Gamma_c_hi", "Gamma_c_linear", "Gamma_c_theory",
@@ -122,8 +122,8 @@ def read_frame(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def _ok(frame: pd.DataFrame, column: str | None = None) -> pd.DataFrame:
-    """Return the rows that succeeded (and have a finite ``column``)."""
-    keep = frame.status == "ok"
+    """Return the rows that measured (ok or unsteady, and have a finite ``column``)."""
+    keep = frame.status.isin(["ok", "unsteady"])
     if column is not None:
         keep &= np.isfinite(frame[column].astype(float))
     return frame[keep]

@@ -103,7 +103,8 @@ def summary(frame: pd.DataFrame, table: pd.DataFrame, versions: dict | None = No
         "gating_passed": int((gates & passed).sum()), "gating_failed": len(failing),
         "informative": int((~gates).sum()), "informative_failed": int((~gates & ~passed).sum()),
         "rows": len(frame), "rows_ok": int((status == "ok").sum()),
-        "rows_failed": int((status != "ok").sum()), "rows_tolerance_unmet": unmet,
+        "rows_unsteady": int((status == "unsteady").sum()),
+        "rows_failed": int((status == "failed").sum()), "rows_tolerance_unmet": unmet,
     }  # fmt: skip
     text = line(len(failing), counts["gating"], first)
     if unmet:
