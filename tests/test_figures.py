@@ -43,7 +43,7 @@ from beadcol.shipped import shipped_path
 from beadcol.studies import collisions, files
 
 SCENE = str(shipped_path("scene", "paper"))
-SMALL = ["column.n_beads=10", "run.transient_periods=2", "run.periods=4"]
+SMALL = ["column.n_beads=10", "run.transient_periods=2", "run.periods=4", "run.steady=false"]
 CAMPAIGN = f"""
 [campaign]
 name = "figures-test"
@@ -54,6 +54,7 @@ engines = ["native", "native-secant", "linear", "bessel"]
 "column.n_beads" = 10
 "run.transient_periods" = 2
 "run.periods" = 4
+"run.steady" = false
 
 [[axis]]
 key = "column.b"

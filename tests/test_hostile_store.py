@@ -49,7 +49,8 @@ from test_sweep import (
 
 from beadcol.engines.registry import ENGINES_FILE
 
-SMALL = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1, "run.periods": 2}
+SMALL = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1, "run.periods": 2,
+         "run.steady": False}
 # 6 cases of a few ms: 3 frequencies on native and the discrete linear response.
 FAST = campaign_text("fast", sets=SMALL, axes=[{"key": "drive.Omega", "values": [0.8, 1.6, 2.4]}],
                      engines=("native", "linear"))  # fmt: skip
@@ -514,6 +515,7 @@ amplitude = 1e-6
 [run]
 transient_periods = 1
 periods = 2
+steady = false
 """
 
 
@@ -679,7 +681,8 @@ def test_fuzz_set_and_axis_over_one_quantity_are_refused(tmp_path_factory, data)
         axis["values"] = VALUES[axis["key"]]
     sets = {data.draw(st.sampled_from(QUANTITIES[q])): None for q in given_}
     sets = {k: VALUES[k][0] for k in sets}
-    base = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1}
+    base = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1,
+            "run.steady": False}
     base |= {} if "run.periods" in given_ + swept else {"run.periods": 2}
     text = campaign_text("f", sets=base | sets, axes=axes)
     path = write(tmp_path_factory.mktemp("f") / "f.toml", text)
@@ -721,6 +724,7 @@ def test_engines_with_a_hyphen_resume_without_rerunning(tmp_path):
     (tmp_path / "c.toml").write_text(
         f'[campaign]\nname = "c"\nscene = "{scene}"\nengines = ["native", "native-secant"]\n'
         '[set]\n"column.n_beads" = 4\n"run.transient_periods" = 2\n"run.periods" = 2\n'
+        '"run.steady" = false\n'
     )
 
     def beadcol(*args):
@@ -751,6 +755,7 @@ def test_check_finds_versions_json_that_disagrees_with_the_rows(tmp_path):
     (tmp_path / "c.toml").write_text(
         f'[campaign]\nname = "c"\nscene = "{scene}"\nengines = ["native"]\n'
         '[set]\n"column.n_beads" = 4\n"run.transient_periods" = 2\n"run.periods" = 2\n'
+        '"run.steady" = false\n'
     )
     out = tmp_path / "out"
     run = [sys.executable, "-m", "beadcol"]

@@ -46,7 +46,7 @@ def scene_data(law="hertz/restitution", n_beads=6, amplitude=1e-6, periods=3.0, 
                    "clip_attractive": True},
         "contact": {"law": "hertz", "young": 1e7, "poisson": 0.3, **LAWS[law]},
         "drive": {"kind": "wall", "amplitude": amplitude, "Omega": 1.0},
-        "run": {"transient_periods": 1.0, "periods": periods, "dt": 2.5e-5},
+        "run": {"transient_periods": 1.0, "periods": periods, "dt": 2.5e-5, "steady": False},
         "measure": {"trajectory": True},
     }  # fmt: skip
     for key, value in changes.items():

@@ -25,7 +25,7 @@ def scene(kind="bead", pair_style="granular", n_beads=10, b=0.0, clip=False, per
         drive["amplitude"] = 1e-4
     return scene_from_dict({
         "column": column, "drive": drive,
-        "run": {"transient_periods": periods[0], "periods": periods[1]},
+        "run": {"transient_periods": periods[0], "periods": periods[1], "steady": False},
         "measure": measure or {"trajectory": True}, "lammps": {"pair_style": pair_style},
     })  # fmt: skip
 
@@ -123,7 +123,7 @@ def test_paper_scene_response_agrees_to_1e_6(tmp_path):
     sc = scene_from_dict({
         "column": {"n_beads": 100, "length": 50.0, "kappa": 2000.0, "b": 0.03, "density": 2500.0},
         "drive": {"kind": "bead", "amplitude": 1e-4, "Omega": 1.0},
-        "run": {"transient_periods": 1, "periods": 2},
+        "run": {"transient_periods": 1, "periods": 2, "steady": False},
     })  # fmt: skip
     native, _ = run_engine("native", sc, tmp_path)
     lmp, _ = run_engine("lammps", sc, tmp_path)

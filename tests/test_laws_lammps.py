@@ -37,7 +37,7 @@ def scene(law, damping, kind="bead", clip=False, style="granular", strong=False,
         "contact": (HERTZ if law == "hertz" else HOOKE) | {"damping": damping}
         | DAMPINGS[damping] | contact,
         "drive": {"kind": kind, "omega": 1.0, "amplitude": 1e-9},
-        "run": {"transient_periods": 2, "periods": 4},
+        "run": {"transient_periods": 2, "periods": 4, "steady": False},
         "measure": {"trajectory": True}, "lammps": {"pair_style": style},
     }  # fmt: skip
     col = scene_from_dict(data).column

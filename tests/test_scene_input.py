@@ -28,13 +28,13 @@ REPO = Path(__file__).resolve().parents[1]
 BASE = {
     "column": {"n_beads": 5, "length": 50.0, "kappa": 2000.0, "b": 0.03, "density": 2500.0},
     "drive": {"kind": "bead", "amplitude": 1.0e-4, "Omega": 1.0},
-    "run": {"transient_periods": 1, "periods": 2, "dt": "auto"},
+    "run": {"transient_periods": 1, "periods": 2, "dt": "auto", "steady": False},
 }
 # The same column in the material form (radius = L / 2N = 5 m; mu, alpha close to paper's).
 MATERIAL = {
     "column": {"n_beads": 5, "radius": 5.0, "density": 2500.0, "mu": 3.7e6, "alpha": 1.5e5},
     "drive": {"kind": "bead", "amplitude": 1.0e-4, "omega": 0.7},
-    "run": {"transient_periods": 1, "periods": 2, "dt": "auto"},
+    "run": {"transient_periods": 1, "periods": 2, "dt": "auto", "steady": False},
 }
 
 

@@ -28,6 +28,7 @@ def campaign_text(name: str, engines: list[str], verdict: str = "") -> str:
     scene = shipped.locate("scene", "paper")[0]
     return (f'[campaign]\nname = "{name}"\nscene = "{scene}"\nengines = {json.dumps(engines)}\n'
             '\n[set]\n"column.n_beads" = 10\n"run.transient_periods" = 5\n"run.periods" = 5\n'
+            '"run.steady" = false\n'
             '\n[[axis]]\nkey = "drive.Omega"\nvalues = [0.5, 1.0]\n' + verdict)  # fmt: skip
 
 

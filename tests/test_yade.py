@@ -49,7 +49,7 @@ def scene(contact, kind="wall", n_beads=6, clip=True, amplitude=2e-7, drive=(), 
                    "clip_attractive": clip},
         "contact": contact,
         "drive": {"kind": kind, "amplitude": amplitude, "frequency": 100.0} | dict(drive),
-        "run": {"transient_periods": 2, "periods": 2, "dt": 2e-6} | run,
+        "run": {"transient_periods": 2, "periods": 2, "dt": 2e-6, "steady": False} | run,
         "measure": {"trajectory": True} | dict(measure),
     } | dict(sections)  # fmt: skip
     return scene_from_dict(data)
