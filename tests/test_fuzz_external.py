@@ -57,8 +57,12 @@ from beadcol.engines.registry import ENGINES_FILE
 LIMIT = float(os.environ.get("BEADCOL_FUZZ_LIMIT", "20"))
 SCALE = float(os.environ.get("BEADCOL_FUZZ_SCALE", "1"))
 LMP = shutil.which("lmp", path="/usr/bin")
-SMALL = ["--set=column.n_beads=3", "--set=run.transient_periods=1", "--set=run.periods=1",
-         "--set=run.steady=false"]
+SMALL = [
+    "--set=column.n_beads=3",
+    "--set=run.transient_periods=1",
+    "--set=run.periods=1",
+    "--set=run.steady=false",
+]
 SETTINGS = dict(deadline=None, database=None, phases=[Phase.generate], derandomize=False,
                 suppress_health_check=list(HealthCheck))  # fmt: skip
 STATS: dict[str, dict[str, int]] = {}

@@ -18,8 +18,13 @@ from pathlib import Path
 import pytest
 from test_sweep import REPO, beadcol, by_key, campaign_keys, campaign_text, result_rows
 
-SMALL = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1, "run.periods": 2,
-         "run.steady": False}
+SMALL = {
+    "column.n_beads": 5,
+    "column.length": 2.5,
+    "run.transient_periods": 1,
+    "run.periods": 2,
+    "run.steady": False,
+}
 SHRINK = [f"--set={k}={v}" for k, v in SMALL.items()]
 OMEGA = {"key": "drive.Omega", "values": [1.0, 2.0]}
 

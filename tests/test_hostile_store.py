@@ -49,8 +49,13 @@ from test_sweep import (
 
 from beadcol.engines.registry import ENGINES_FILE
 
-SMALL = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1, "run.periods": 2,
-         "run.steady": False}
+SMALL = {
+    "column.n_beads": 5,
+    "column.length": 2.5,
+    "run.transient_periods": 1,
+    "run.periods": 2,
+    "run.steady": False,
+}
 # 6 cases of a few ms: 3 frequencies on native and the discrete linear response.
 FAST = campaign_text("fast", sets=SMALL, axes=[{"key": "drive.Omega", "values": [0.8, 1.6, 2.4]}],
                      engines=("native", "linear"))  # fmt: skip
@@ -681,8 +686,12 @@ def test_fuzz_set_and_axis_over_one_quantity_are_refused(tmp_path_factory, data)
         axis["values"] = VALUES[axis["key"]]
     sets = {data.draw(st.sampled_from(QUANTITIES[q])): None for q in given_}
     sets = {k: VALUES[k][0] for k in sets}
-    base = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1,
-            "run.steady": False}
+    base = {
+        "column.n_beads": 5,
+        "column.length": 2.5,
+        "run.transient_periods": 1,
+        "run.steady": False,
+    }
     base |= {} if "run.periods" in given_ + swept else {"run.periods": 2}
     text = campaign_text("f", sets=base | sets, axes=axes)
     path = write(tmp_path_factory.mktemp("f") / "f.toml", text)

@@ -195,10 +195,11 @@ def _length(scene: Scene) -> float:
     return (run.transient_periods + run.periods) * scene.drive.period
 
 
-def _probe(scene: Scene, step: float, motion: str) -> Result:
+def _probe(scene: Scene, step: float, motion: str, progress: bool = False) -> Result:
+    """Run a scene's twin at a given step (no tolerance); an unstable step is a failed run."""
     run = dataclasses.replace(scene.run, dt=step, tolerance=None)
     try:
-        return simulate(scene.column, scene.drive, run, False, motion)
+        return simulate(scene.column, scene.drive, run, progress, motion)
     except UnstableStep as err:
         return Result(status="failed", message=str(err))
 
@@ -256,10 +257,7 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
                     f"take about {steps:.3g} steps, above {MAX_RUN_STEPS:.0e} (give a "
                     "larger run.tolerance)"))  # fmt: skip
                 return runs[step, s]
-            try:
-                runs[step, s] = simulate(col, sc.drive, r, progress, motion)
-            except UnstableStep as err:
-                runs[step, s] = Result(status="failed", message=str(err))
+            runs[step, s] = _probe(sc, step, motion, progress)
         return runs[step, s]
 
     def reported(dt: float, s: float) -> float:  # the row's R^-1: R(dt), or extrapolated

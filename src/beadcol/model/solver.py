@@ -45,7 +45,8 @@ class Run:
     step is chosen for (``engines.accuracy``; dt None), or None; steady: the relative change
     of R^-1 with the transient doubled the run must reach before it is measured (None: the
     tolerance, else ``accuracy.STEADY``; inf: no test, the scene's transient); window: "hann"
-    or "rectangular"; response, separation, trajectory: what to measure (trajectory: z(t) of the top bead).
+    or "rectangular"; response, separation, trajectory: what to measure (trajectory: z(t) of
+    the top bead).
     """
 
     transient_periods: float = 20.0
