@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from matplotlib.image import imread
+from test_report import _assert_image
 
 from beadcol.campaigns.campaign import load_campaign
 from beadcol.campaigns.regress import compare, make_baseline
@@ -63,17 +63,6 @@ values = [0.01, 0.03]
 key = "drive.Omega"
 values = [0.4, 0.7, 1.0]
 """
-
-
-def _assert_image(path, min_height=300, min_width=500):
-    assert path.is_file(), path
-    assert path.stat().st_size > 20_000, (path, path.stat().st_size)
-    image = imread(path)
-    assert image.ndim == 3, path
-    assert image.shape[2] in (3, 4), path
-    assert image.shape[0] >= min_height, (path, image.shape)
-    assert image.shape[1] >= min_width, (path, image.shape)
-    assert image[..., :3].std() > 0.01, f"{path} is blank"
 
 
 @pytest.fixture(scope="module")

@@ -40,12 +40,15 @@ RESPONSE_FILES = {"report_results.csv", "agreement.csv", "agreement_summary.csv"
                   "index.html", "matrix.png", "phase.png"}  # fmt: skip
 
 
-def _assert_image(path):
+def _assert_image(path, min_height=300, min_width=500):
+    """A real PNG of at least that size (pixels), not blank (tests of every figure use it)."""
+    assert path.is_file(), path
+    assert path.stat().st_size > 20_000, (path, path.stat().st_size)
     image = imread(path)
     assert image.ndim == 3, path
     assert image.shape[2] in (3, 4), path
-    assert image.shape[0] >= 300, (path, image.shape)
-    assert image.shape[1] >= 500, (path, image.shape)
+    assert image.shape[0] >= min_height, (path, image.shape)
+    assert image.shape[1] >= min_width, (path, image.shape)
     assert image[..., :3].std() > 0.01, f"{path} is blank"
 
 
