@@ -28,7 +28,8 @@ import pytest
 from test_faults import wait_gone
 from test_sweep import REPO
 
-SMALL = ["--set=column.n_beads=5", "--set=run.transient_periods=1", "--set=run.periods=2"]
+SMALL = ["--set=column.n_beads=5", "--set=run.transient_periods=1", "--set=run.periods=2",
+         "--set=run.steady=false"]
 BANNER = """\
 Large-scale Atomic/Molecular Massively Parallel Simulator - 29 Sep 2021 - Update 2
 * Pair styles: granular gran/hertz/history gran/hooke
@@ -267,7 +268,8 @@ def test_huge_output_is_bounded_in_memory_and_on_disk(tmp_path):
         from beadcol.cli import main
         def run(name):
             main(["--engines", {str(path)!r}, "run", "paper", "--set=column.n_beads=5",
-                  "--set=run.transient_periods=1", "--set=run.periods=2", "--engine", name,
+                  "--set=run.transient_periods=1", "--set=run.periods=2", "--set=run.steady=false",
+                  "--engine", name,
                   "--out", {str(tmp_path)!r} + "/" + name + ".csv"])
             return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
         before = run("small")
@@ -406,7 +408,7 @@ def test_ctrl_c_of_a_sweep_ends_its_workers_codes_groups(tmp_path):
     (tmp_path / "c.toml").write_text(
         f'[campaign]\nname = "c"\nscene = "{locate("scene", "paper")[0]}"\n'
         'engines = ["slow"]\n[set]\n"column.n_beads" = 5\n"run.transient_periods" = 1\n'
-        '"run.periods" = 2\n'
+        '"run.periods" = 2\n"run.steady" = false\n'
     )
     code, err, pids = _interrupted(tmp_path, "sweep", tmp_path / "c.toml", "--out",
                                    tmp_path / "out", "--workers", "1")  # fmt: skip
@@ -469,7 +471,8 @@ def test_a_fake_lammps_scaling_its_heights_fails_the_verdict(tmp_path):
     out = tmp_path / "cmp"
     done = beadcol("--engines", path, "compare", "paper", "--engine", "native", "--engine",
                    "scaled", "--set", "column.n_beads=10", "--set", "run.transient_periods=2",
-                   "--set", "run.periods=2", "--out", out, timeout=300)  # fmt: skip
+                   "--set", "run.periods=2", "--set", "run.steady=false", "--out", out,
+                   timeout=300)  # fmt: skip
     assert done.returncode == 1, done.stdout + done.stderr
     assert rows(out / "results.csv")["scaled"]["status"] == "ok"
     verdict = done.stdout.strip().splitlines()[-1]

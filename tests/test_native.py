@@ -451,3 +451,20 @@ def test_trajectory_file_reads_back_bit_for_bit(tmp_path):
     z[5] = math.nan  # a missing sample: an empty field, as pandas writes one
     write_trajectory(path, z, res.dt)
     assert path.read_text().splitlines()[6] == f"{float(t[5])!r},"
+
+
+@pytest.mark.parametrize("motion", ["euler", "ahead"])
+def test_the_yade_and_kratos_twins_read_the_codes_summed_clock(motion):
+    """Yade's scene time and KRATOS' time are t += dt in doubles, not n dt: over the crosscode
+    campaign's 10^7 steps the sum drifts by 1e-8 rad of drive phase, and the twins drifted
+    apart from Yade and KRATOS by as much until their clock was the same sum."""
+    dt, steps = 1.4354121997146596e-05, 30_000
+    column = Column(3, RADIUS, DENSITY, MU)
+    state = ColumnState(column, Drive("wall", 1e-9, 2.0 * math.pi * 20.0), dt, motion)
+    clock = 0.0
+    for _ in range(steps):
+        clock += dt
+    assert clock != steps * dt  # the sum has drifted: the test can tell the two apart
+    for chunk in (12_345, steps - 12_345):  # the clock is carried from call to call
+        assert state.advance(chunk)[0] == kernels.OK
+    assert state.driver[1] == clock

@@ -27,7 +27,7 @@ def phase_scene(kind, pair_style, clip, phase, drive):
         "column": {"n_beads": 10, "length": 5.0, "kappa": 2000.0, "b": 0.03,
                    "density": 2500.0, "clip_attractive": clip},
         "drive": {"kind": kind, "phase": phase} | DRIVES[drive],
-        "run": {"transient_periods": 2, "periods": 4},
+        "run": {"transient_periods": 2, "periods": 4, "steady": False},
         "measure": {"trajectory": True}, "lammps": {"pair_style": pair_style},
     })  # fmt: skip
 

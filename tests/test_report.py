@@ -82,10 +82,11 @@ def test_report_of_a_real_sweep(campaign_folder):
     assert (table.phase_difference_rad.abs() <= math.pi).all()
     nl = table[(table.engine_a == "native") & (table.engine_b == "linear")]
     rtol, atol, _ = TOLERANCES["linear response"]
-    # the reference's rtol plus the native row's own error estimate (its step and window)
+    # the reference's rtol plus the native row's own error estimates (its step and length)
     results = pd.read_csv(campaign_folder / "results.csv")
-    native = results[results.engine == "native"].set_index("scene_id").error_estimate
-    assert np.allclose(nl.tolerance_rtol, rtol + native[nl.scene_id].to_numpy(), rtol=1e-12)
+    native = results[results.engine == "native"].set_index("scene_id")
+    own = (native.error_estimate + native.error_transient)[nl.scene_id].to_numpy()
+    assert np.allclose(nl.tolerance_rtol, rtol + own, rtol=1e-12)
     assert (nl.tolerance_atol == atol).all()
     assert nl.passed.all(), nl
     a, b = nl.reciprocal_response_a, nl.reciprocal_response_b

@@ -19,24 +19,43 @@ def _scene(*settings):
 
 @pytest.mark.parametrize("tolerance", ["1e-12", "1e-300"])
 def test_a_tolerance_beyond_reach_is_refused_before_it_runs(tolerance, tmp_path):
-    """981d7bc: 1e-12 started an 8e11-step run (19 hours), 1e-300 an OverflowError."""
+    """981d7bc: 1e-12 started an 8e11-step run (19 hours), 1e-300 an OverflowError. Both are
+    below the round-off of the heights (eps H / A0 = 1.1e-10 here), which no step meets."""
     row, _ = run_engine("native", _scene(f"run.tolerance={tolerance}"), tmp_path)
     assert row["status"] == "failed"
-    assert row["message"].startswith(f"run.tolerance = {float(tolerance):g}: a step of")
+    assert row["message"].startswith(f"run.tolerance = {float(tolerance):g} is below what the "
+                                     "heights carry in doubles, eps H / A0 = 1.1e-10")
+    assert row["wall_time_s"] < 5
+
+
+def test_a_step_beyond_reach_is_refused_before_it_runs(tmp_path):
+    """Above round-off but beyond the step bound: LIGGGHTS' scheme (first order with damping,
+    no extrapolation) at 1e-9 on a run of 10^4 periods."""
+    scene = _scene("run.tolerance=1e-9", "run.transient_periods=1e4", "run.steady=false")
+    row, _ = run_engine("native-secant", scene, tmp_path)
+    assert row["status"] == "failed"
+    assert row["message"].startswith("run.tolerance = 1e-09: a step of")
     assert "above 1e+11" in row["message"]
     assert row["wall_time_s"] < 5
 
 
-def test_an_unmet_tolerance_is_said_and_counted(tmp_path, capsys):
-    """981d7bc: status ok, error_estimate 5.5e-3 above run.tolerance = 1e-6, no message."""
+def test_an_unmet_tolerance_is_said_and_counted(tmp_path, capsys, monkeypatch):
+    """981d7bc: status ok, error_estimate 5.5e-3 above run.tolerance = 1e-6, no message.
+
+    The step search stops at its first step here (``MAX_STEPS`` = 1), as it stops at its
+    last one or where a smaller step no longer helps (round-off)."""
+    from beadcol.engines import accuracy
+
+    monkeypatch.setattr(accuracy, "MAX_STEPS", 1)
     out = tmp_path / "r.csv"
     code = main(["run", "paper", "--engine", "native", *sum((["--set", s] for s in SMALL), []),
-                 "--set", "run.tolerance=1e-6", "--out", str(out)])  # fmt: skip
+                 "--set", "run.tolerance=1e-9", "--set", "run.steady=false",
+                 "--out", str(out)])  # fmt: skip
     assert code == 0
     row = pd.read_csv(out).iloc[0]
     assert row.status == "ok"
-    assert row.error_estimate > 1e-6
-    assert row.message.startswith("run.tolerance = 1e-06 not met: error_estimate")
+    assert row.error_estimate > 1e-9
+    assert row.message.startswith("run.tolerance = 1e-09 not met: error_estimate")
     assert "not met" in capsys.readouterr().out
 
     from beadcol.report.tables import agreement_table, read_frame
@@ -53,4 +72,4 @@ def test_a_met_tolerance_has_no_message(tmp_path):
     assert row["status"] == "ok"
     assert row["error_estimate"] <= 1e-2
     assert row["message"] == ""
-    assert math.isnan(row["error_transient"])  # a tolerance run checks its length itself
+    assert row["error_transient"] <= 1e-2  # a tolerance run's length is steady to it too

@@ -42,7 +42,7 @@ import dataclasses
 import math
 from typing import NamedTuple
 
-from beadcol.engines.tolerance import ROUNDOFF_SAFETY, roundoff
+from beadcol.engines.tolerance import EPS, ROUNDOFF_SAFETY, roundoff
 from beadcol.model.solver import Result, UnstableStep, simulate, stability_bound, time_step
 from beadcol.scene import Scene
 
@@ -249,9 +249,10 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
     def at(step: float, s: float) -> Result:
         if (step, s) not in runs:
             sc = _scaled(scene, s)
-            r = dataclasses.replace(sc.run, dt=step, tolerance=None)
-            steps = (r.transient_periods + r.periods) * drv.period / step
-            if not steps < MAX_RUN_STEPS:  # bounded before it starts
+            # bounded before it starts, on the scene's own length at least (a trial length
+            # below it would be measured against it, at the same step)
+            steps = max(_length(sc), _length(scene)) / step
+            if not steps < MAX_RUN_STEPS:
                 runs[step, s] = Result(status="failed", message=(
                     f"{REFUSED}{scene.run.tolerance:g}: a step of {step:.3g} s would "
                     f"take about {steps:.3g} steps, above {MAX_RUN_STEPS:.0e} (give a "
@@ -320,14 +321,23 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
         dt = _even_step(drv.period, start, multiple)
     if not math.isfinite(target):
         lengths = (1.0,)
+    floor = EPS * col.length / drv.amplitude  # eps H / A0: the least error doubles carry
+    if tol is not None and tol < floor:  # no step meets it: refused before a run
+        return Plan(scene, Result(status="failed", message=(
+            f"{REFUSED}{tol:g} is below what the heights carry in doubles, eps H / A0 = "
+            f"{floor:.2g} (give a larger run.tolerance)")), math.inf, "")  # fmt: skip
     change, steady = math.nan, True
     for s in lengths:  # each measured against the run twice as long
         if tol is not None:  # the step for this length
+            before = math.inf
             for i in range(MAX_STEPS):
                 delta, what = estimate(dt, s)
                 error = SAFETY * abs(delta)
                 if error <= tol or i == MAX_STEPS - 1 or _refused(at(dt, s)):
                     break
+                if not error < before:  # a smaller step did not help: round-off
+                    break
+                before = error
                 if not math.isfinite(error):
                     dt /= 2
                 else:  # the step the order predicts, with a margin

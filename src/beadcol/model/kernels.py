@@ -29,7 +29,9 @@ OK, NON_FINITE, OVERLAP, RUNAWAY = 0, 1, 2, 3
 # (u0(t_n) - u0(t_{n-1})) / dt, 0 at t_0 (LIGGGHTS' mesh moved by its secant velocity);
 # EULER: the velocity at t_n, the position advanced by forward Euler from u0(0),
 # u0_{n+1} = u0_n + dt v0(t_n) (Yade's HarmonicMotionEngine); AHEAD: position and velocity
-# at t_{n+1} (KRATOS' rigid face, moved before the forces).
+# at t_{n+1} (KRATOS' rigid face, moved before the forces). Under EULER and AHEAD the drive
+# reads the codes' clock, t_{n+1} = t_n + dt in doubles (Yade's scene time, KRATOS' time),
+# which drifts from n dt by about n eps t: over 10^7 steps a phase of 1e-8 rad.
 EXACT, SECANT, EULER, AHEAD = 0, 1, 2, 3
 # Law codes: the elastic law, and the damping force's factor xi^q (q = 1/2, 1/4, 0).
 HERTZ, HOOKE = 0, 1
@@ -360,8 +362,9 @@ def drive_at(t, amplitude, omega, phase, t_ramp):
 def driver_state(motion, n, h, amplitude, omega, phase, t_ramp, driver):
     """Return the driver's displacement (m) and velocity (m/s) in the force at t_n, cos, sin.
 
-    Under the driver motion code (not EXACT); cos and sin are the drive phase's at t_n.
-    driver[0] carries the Euler-advanced position from step to step.
+    Under the driver motion code (not EXACT); cos and sin are the drive phase's at t_n = n h,
+    where the response is measured. driver[0] carries the Euler-advanced position from step
+    to step, driver[1] the accumulated clock (s) of EULER and AHEAD.
     """
     t = n * h
     u0, v0, c, s = drive_at(t, amplitude, omega, phase, t_ramp)
@@ -371,13 +374,19 @@ def driver_state(motion, n, h, amplitude, omega, phase, t_ramp, driver):
         else:
             before, _, _, _ = drive_at(t - h, amplitude, omega, phase, t_ramp)
             v0 = (u0 - before) / h
-    elif motion == EULER:
+        return u0, v0, c, s
+    if n == 0:
+        driver[1] = 0.0
+    clock = driver[1]
+    driver[1] = clock + h
+    if motion == EULER:
+        _, v0, _, _ = drive_at(clock, amplitude, omega, phase, t_ramp)
         if n == 0:
             driver[0] = u0
         u0 = driver[0]
         driver[0] = u0 + h * v0
     else:  # AHEAD
-        u0, v0, _, _ = drive_at(t + h, amplitude, omega, phase, t_ramp)
+        u0, v0, _, _ = drive_at(driver[1], amplitude, omega, phase, t_ramp)
     return u0, v0, c, s
 
 

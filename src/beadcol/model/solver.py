@@ -181,7 +181,7 @@ class ColumnState:
     def __init__(self, column: Column, drive: Drive, dt: float, motion: str = "exact"):
         self.column, self.drive, self.dt = column, drive, dt
         self.motion, self.full_first_kick, self.predict = SCHEMES[motion]
-        self.driver = np.zeros(1)  # the Euler-advanced driver position (m)
+        self.driver = np.zeros(2)  # the Euler-advanced driver position (m), the codes' clock (s)
         n = column.n_beads
         m = column.mass
         law = column.contact_law

@@ -33,6 +33,7 @@ from beadcol.campaigns.sweep import sweep
 from beadcol.engines import run_engine, scene_from_dict
 from beadcol.engines.tolerance import EPS
 from beadcol.model.solver import Run, simulate, time_step
+from beadcol.report.plotting import pyplot, save, verdict_title
 from beadcol.scene import apply_setting
 from beadcol.studies import files
 from beadcol.tables import write_table
@@ -189,11 +190,7 @@ def figure(frame: pd.DataFrame, band: float, path: Path) -> Path:
 
     The title says the verdict: whether every resolved row of every scheme is in the band.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     ok = frame[frame.status != "failed"]
     resolved = ok[ok.resolved]
     fig, ax = plt.subplots(figsize=(6, 5.2), layout="constrained")
@@ -213,12 +210,8 @@ def figure(frame: pd.DataFrame, band: float, path: Path) -> Path:
     ax.set_ylabel("error_estimate (relative, dimensionless)")
     honest = bool(len(resolved)) and bool(resolved.honest.all())
     lo_r, hi_r = (resolved.ratio.min(), resolved.ratio.max()) if len(resolved) else (0, 0)
-    ax.set_title(
-        f"{'PASS' if honest else 'FAIL'}: {len(resolved)} resolved rows, estimate / "
-        f"true error {lo_r:.2g} to {hi_r:.2g} (open: unresolved)",
-        fontsize=9,
-    )
+    verdict_title(fig, f"{'PASS' if honest else 'FAIL'}: {len(resolved)} resolved rows, "
+                  f"estimate / true error {lo_r:.2g} to {hi_r:.2g}", not honest)  # fmt: skip
+    ax.set_title("open markers: not resolved (true error near round-off)", fontsize=9)
     ax.legend(fontsize=8, loc="upper left")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(plt, fig, path)
