@@ -28,8 +28,12 @@ import pytest
 from test_faults import wait_gone
 from test_sweep import REPO
 
-SMALL = ["--set=column.n_beads=5", "--set=run.transient_periods=1", "--set=run.periods=2",
-         "--set=run.steady=false"]
+SMALL = [
+    "--set=column.n_beads=5",
+    "--set=run.transient_periods=1",
+    "--set=run.periods=2",
+    "--set=run.steady=false",
+]
 BANNER = """\
 Large-scale Atomic/Molecular Massively Parallel Simulator - 29 Sep 2021 - Update 2
 * Pair styles: granular gran/hertz/history gran/hooke

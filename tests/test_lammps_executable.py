@@ -20,8 +20,8 @@ if LMP is None and not os.environ.get("CI"):
     pytest.skip("no LAMMPS executable lmp (apt-get install --no-install-recommends lammps)",
                 allow_module_level=True)  # fmt: skip
 
-SHRINK = ["--set=column.n_beads=10", "--set=column.length=5.0",
-          "--set=run.transient_periods=2", "--set=run.periods=4", "--set=run.steady=false"]  # fmt: skip
+SHRINK = ["--set=column.n_beads=10", "--set=column.length=5.0", "--set=run.steady=false",
+          "--set=run.transient_periods=2", "--set=run.periods=4"]  # fmt: skip
 ENGINES = """\
 [engine.lmp]
 kind = "lammps-executable"
@@ -178,7 +178,8 @@ def test_debian_lmp_records_the_window_or_every_step(tmp_path, engines_file, kin
     sc = scene_from_dict({
         "column": {"n_beads": 3, "length": 1.5, "kappa": 2000.0, "b": 0.3, "density": 2500.0},
         "drive": {"kind": kind, "Gamma": 2.0, "Omega": 3.0},
-        "run": {"transient_periods": 1, "periods": 4, "steady": False}, "measure": {"trajectory": trajectory},
+        "run": {"transient_periods": 1, "periods": 4, "steady": False},
+        "measure": {"trajectory": trajectory},
     })  # fmt: skip
     engine = load(engines_file)["lmp"]()
     deck = engine.write(sc, tmp_path / "deck")

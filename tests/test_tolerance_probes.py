@@ -1,7 +1,5 @@
 """run.tolerance fails safe: bounded before a run starts, and an unmet one is said."""
 
-import math
-
 import pandas as pd
 import pytest
 
@@ -23,8 +21,10 @@ def test_a_tolerance_beyond_reach_is_refused_before_it_runs(tolerance, tmp_path)
     below the round-off of the heights (eps H / A0 = 1.1e-10 here), which no step meets."""
     row, _ = run_engine("native", _scene(f"run.tolerance={tolerance}"), tmp_path)
     assert row["status"] == "failed"
-    assert row["message"].startswith(f"run.tolerance = {float(tolerance):g} is below what the "
-                                     "heights carry in doubles, eps H / A0 = 1.1e-10")
+    assert row["message"].startswith(
+        f"run.tolerance = {float(tolerance):g} is below what the "
+        "heights carry in doubles, eps H / A0 = 1.1e-10"
+    )
     assert row["wall_time_s"] < 5
 
 
