@@ -25,7 +25,7 @@ SMALL = {
     "run.periods": 2,
     "run.steady": False,
 }
-SHRINK = [f"--set={k}={v}" for k, v in SMALL.items()]
+SHRINK = [f"--set={k}={str(v).lower()}" for k, v in SMALL.items()]  # TOML: false
 OMEGA = {"key": "drive.Omega", "values": [1.0, 2.0]}
 
 

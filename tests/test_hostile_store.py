@@ -403,8 +403,8 @@ def test_out_in_an_unwritable_place_is_refused_before_the_run(tmp_path, cli, whe
     if where == "fifo":
         os.mkfifo(out)
     start = time.monotonic()
-    code, stdout, err = cli("run", "paper", *(f"--set={k}={v}" for k, v in SMALL.items()),
-                            "--out", out)  # fmt: skip
+    settings = (f"--set={k}={str(v).lower()}" for k, v in SMALL.items())
+    code, stdout, err = cli("run", "paper", *settings, "--out", out)
     assert code == 2, stdout + err
     assert stdout == "", "the simulation ran before the output was probed"
     assert err.splitlines() == [err.strip()]

@@ -47,7 +47,7 @@ def campaign_text(name: str, *, sets: dict, axes: list[dict], engines=("native",
     return "\n".join(lines) + "\n"
 
 
-SMALL = {"column.n_beads": 20, "run.transient_periods": 2, "run.periods": 4}
+SMALL = {"column.n_beads": 20, "run.transient_periods": 2, "run.periods": 4, "run.steady": False}
 # 24 cases of 0.05-0.15 s each (20 beads, 620 drive periods): a second or two on two
 # workers after their start, slow enough to be killed halfway.
 SLOW = campaign_text(

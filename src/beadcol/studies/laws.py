@@ -26,13 +26,16 @@ from beadcol.tables import write_table
 
 
 def scene_data(settings: dict, contact: dict, kind: str, n_beads: int) -> dict:
-    """Return the scene of a law: a column at rest, driven at small amplitude."""
+    """Return the scene of a law: a column at rest, driven at small amplitude.
+
+    Its transient is the table's (``run.steady = false``): the undamped laws never settle.
+    """
     data = {
         "column": {"n_beads": n_beads, **settings["column"]},
         "contact": dict(contact),
         "drive": {"kind": kind, "omega": 1.0, "amplitude": 1e-12},
         "run": {"transient_periods": settings["transient_periods"],
-                "periods": settings["periods"]},
+                "periods": settings["periods"], "steady": False},
     }  # fmt: skip
     col = scene_from_dict(copy.deepcopy(data), "laws").column
     data["drive"]["omega"] = 0.4 * linear.eigenfrequencies(col, kind, 1)[0]
@@ -80,7 +83,7 @@ def twin_columns(settings: dict, data: dict, prefix: str, changes: dict, variant
     eigenfrequencies) and ``Gamma`` (its peak acceleration over g).
     """
     short = copy.deepcopy(data)
-    short["run"] = {"transient_periods": 2, "periods": 4}
+    short["run"] = {"transient_periods": 2, "periods": 4, "steady": False}  # twins: not steady
     short["measure"] = {"trajectory": True}
     if "omega_factor" in variant:
         col = scene_from_dict(copy.deepcopy(data), "laws").column

@@ -116,10 +116,16 @@ class SuiteScene:
         return tuple(e for e in self.engines if e != self.checked)
 
     def data(self, quick: bool) -> dict | None:
-        """Return the scene dict of a mode; None when the scene does not run in it."""
+        """Return the scene dict of a mode; None when the scene does not run in it.
+
+        The suite judges a run's steadiness itself (its window's halves, ``estimate``): the
+        scene's transient is run as given (``run.steady = false`` unless the scene sets it).
+        """
         if quick and self.quick is None:
             return None
         data = _variant(self.scene, self.quick if quick else None)
+        if "steady" not in data.get("run", {}):
+            data = _variant(data, {"run.steady": False})
         return DERIVATIONS[self.derive](data) if self.derive else data
 
 
