@@ -18,8 +18,14 @@ from pathlib import Path
 import pytest
 from test_sweep import REPO, beadcol, by_key, campaign_keys, campaign_text, result_rows
 
-SMALL = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1, "run.periods": 2}
-SHRINK = [f"--set={k}={v}" for k, v in SMALL.items()]
+SMALL = {
+    "column.n_beads": 5,
+    "column.length": 2.5,
+    "run.transient_periods": 1,
+    "run.periods": 2,
+    "run.steady": False,
+}
+SHRINK = [f"--set={k}={str(v).lower()}" for k, v in SMALL.items()]  # TOML: false
 OMEGA = {"key": "drive.Omega", "values": [1.0, 2.0]}
 
 

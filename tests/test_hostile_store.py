@@ -49,7 +49,13 @@ from test_sweep import (
 
 from beadcol.engines.registry import ENGINES_FILE
 
-SMALL = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1, "run.periods": 2}
+SMALL = {
+    "column.n_beads": 5,
+    "column.length": 2.5,
+    "run.transient_periods": 1,
+    "run.periods": 2,
+    "run.steady": False,
+}
 # 6 cases of a few ms: 3 frequencies on native and the discrete linear response.
 FAST = campaign_text("fast", sets=SMALL, axes=[{"key": "drive.Omega", "values": [0.8, 1.6, 2.4]}],
                      engines=("native", "linear"))  # fmt: skip
@@ -397,8 +403,8 @@ def test_out_in_an_unwritable_place_is_refused_before_the_run(tmp_path, cli, whe
     if where == "fifo":
         os.mkfifo(out)
     start = time.monotonic()
-    code, stdout, err = cli("run", "paper", *(f"--set={k}={v}" for k, v in SMALL.items()),
-                            "--out", out)  # fmt: skip
+    settings = (f"--set={k}={str(v).lower()}" for k, v in SMALL.items())
+    code, stdout, err = cli("run", "paper", *settings, "--out", out)
     assert code == 2, stdout + err
     assert stdout == "", "the simulation ran before the output was probed"
     assert err.splitlines() == [err.strip()]
@@ -514,6 +520,7 @@ amplitude = 1e-6
 [run]
 transient_periods = 1
 periods = 2
+steady = false
 """
 
 
@@ -679,7 +686,12 @@ def test_fuzz_set_and_axis_over_one_quantity_are_refused(tmp_path_factory, data)
         axis["values"] = VALUES[axis["key"]]
     sets = {data.draw(st.sampled_from(QUANTITIES[q])): None for q in given_}
     sets = {k: VALUES[k][0] for k in sets}
-    base = {"column.n_beads": 5, "column.length": 2.5, "run.transient_periods": 1}
+    base = {
+        "column.n_beads": 5,
+        "column.length": 2.5,
+        "run.transient_periods": 1,
+        "run.steady": False,
+    }
     base |= {} if "run.periods" in given_ + swept else {"run.periods": 2}
     text = campaign_text("f", sets=base | sets, axes=axes)
     path = write(tmp_path_factory.mktemp("f") / "f.toml", text)
@@ -721,6 +733,7 @@ def test_engines_with_a_hyphen_resume_without_rerunning(tmp_path):
     (tmp_path / "c.toml").write_text(
         f'[campaign]\nname = "c"\nscene = "{scene}"\nengines = ["native", "native-secant"]\n'
         '[set]\n"column.n_beads" = 4\n"run.transient_periods" = 2\n"run.periods" = 2\n'
+        '"run.steady" = false\n'
     )
 
     def beadcol(*args):
@@ -751,6 +764,7 @@ def test_check_finds_versions_json_that_disagrees_with_the_rows(tmp_path):
     (tmp_path / "c.toml").write_text(
         f'[campaign]\nname = "c"\nscene = "{scene}"\nengines = ["native"]\n'
         '[set]\n"column.n_beads" = 4\n"run.transient_periods" = 2\n"run.periods" = 2\n'
+        '"run.steady" = false\n'
     )
     out = tmp_path / "out"
     run = [sys.executable, "-m", "beadcol"]

@@ -42,14 +42,18 @@ class Run:
 
     transient_periods: drive periods discarded first; periods: drive periods measured;
     dt: time step (s) or None for the automatic one; tolerance: the relative error of R^-1 the
-    step is chosen for (``engines.accuracy``; dt None), or None; window: "hann" or "rectangular";
-    response, separation, trajectory: what to measure (trajectory: z(t) of the top bead).
+    step is chosen for (``engines.accuracy``; dt None), or None; steady: the relative change
+    of R^-1 with the transient doubled the run must reach before it is measured (None: the
+    tolerance, else ``accuracy.STEADY``; inf: no test, the scene's transient); window: "hann"
+    or "rectangular"; response, separation, trajectory: what to measure (trajectory: z(t) of
+    the top bead).
     """
 
     transient_periods: float = 20.0
     periods: float = 20.0
     dt: float | None = None
     tolerance: float | None = None
+    steady: float | None = None
     window: str = "hann"
     response: bool = True
     separation: bool = True
@@ -177,7 +181,7 @@ class ColumnState:
     def __init__(self, column: Column, drive: Drive, dt: float, motion: str = "exact"):
         self.column, self.drive, self.dt = column, drive, dt
         self.motion, self.full_first_kick, self.predict = SCHEMES[motion]
-        self.driver = np.zeros(1)  # the Euler-advanced driver position (m)
+        self.driver = np.zeros(2)  # the Euler-advanced driver position (m), the codes' clock (s)
         n = column.n_beads
         m = column.mass
         law = column.contact_law
