@@ -19,14 +19,15 @@ set -x
 "$bin/beadcol" list
 "$bin/beadcol" run paper --engine native --engine linear --engine lammps \
     --set column.n_beads=10 --set column.length=5.0 --set run.transient_periods=2 \
-    --set run.periods=4 --out paper.csv
+    --set run.periods=4 --set run.steady=false --out paper.csv
 grep -q '^[0-9a-f]*,lammps,ok,' paper.csv
-# the other codes' input templates come with the package (where the codes are installed)
+# the other codes' input templates come with the package (where the codes are installed);
+# short smoke runs, not steady states (run.steady = false)
 for code in liggghts yade kratos; do
     if "$bin/beadcol" info | grep -q "^ *$code: .*unavailable"; then continue; fi
     "$bin/beadcol" run glass_restitution --engine "$code" --set column.n_beads=5 \
         --set drive.kind=wall --set drive.ramp_periods=0 --set run.transient_periods=1 \
-        --set run.periods=2 --out "$code.csv"
+        --set run.periods=2 --set run.steady=false --out "$code.csv"
     grep -q ",$code,ok," "$code.csv"
 done
 "$bin/beadcol" sweep default --out default --workers 2
