@@ -21,7 +21,7 @@ repos:
         types: [python]
       - id: mypy
         name: mypy (engine contract, scene types)
-        entry: .venv/bin/mypy
+        entry: .ci/mypy
         language: system
         pass_filenames: false
         types: [python]

@@ -27,7 +27,7 @@ lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports
-	$(BIN)/mypy
+	.ci/mypy
 
 test: lint
 	$(BIN)/python -m pytest -q
@@ -35,13 +35,13 @@ test: lint
 # The other DEM codes from Debian that tests use when present (CI requires them); needs root:
 # LAMMPS (lmp) with Open MPI, LIGGGHTS-PUBLIC (liggghts) and Yade (yade, about 740 MB).
 optional-codes:
-	scripts/optional_codes.sh
+	.ci/optional_codes.sh
 
 # The wheel, installed into a fresh environment and run from an empty folder.
 check-wheel:
-	PYTHON=$(PYTHON) scripts/check_wheel.sh
+	PYTHON=$(PYTHON) .ci/check_wheel.sh
 
 bench: setup
-	$(BIN)/python benchmarks/bench_native.py
-	$(BIN)/python benchmarks/bench_linear.py
-	$(BIN)/python benchmarks/bench_campaign.py
+	$(BIN)/python tests/benchmarks/bench_native.py
+	$(BIN)/python tests/benchmarks/bench_linear.py
+	$(BIN)/python tests/benchmarks/bench_campaign.py

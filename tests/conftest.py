@@ -7,7 +7,13 @@ import re
 
 import pytest
 
-from beadcol.model.params import Column, Drive, alpha_from_beta, mu_from_kappa, time_scale
+from beadcol.reference_solver.params import (
+    Column,
+    Drive,
+    alpha_from_beta,
+    mu_from_kappa,
+    time_scale,
+)
 
 PAPER_KAPPA, PAPER_LENGTH, PAPER_DENSITY = 2000.0, 50.0, 2500.0  # m^2/s^2, m, kg/m^3
 
@@ -15,7 +21,7 @@ PAPER_KAPPA, PAPER_LENGTH, PAPER_DENSITY = 2000.0, 50.0, 2500.0  # m^2/s^2, m, k
 def paper_column(n_beads=100, b=0.0, **kw) -> Column:
     """The paper's column (kappa 2000 m^2/s^2, L 50 m) with N beads and damping b."""
     convention = kw.get("length_convention", "paper")
-    from beadcol.model.params import radius_from_length
+    from beadcol.reference_solver.params import radius_from_length
 
     T = time_scale(PAPER_LENGTH, PAPER_KAPPA, 9.81)
     return Column(
@@ -103,8 +109,8 @@ def _is_table(value) -> bool:
 def cli(monkeypatch, capsys):
     """``beadcol ARGV`` in this process: (exit code, stdout, stderr); an engines file a call
     names does not outlive the test."""
-    from beadcol.cli import main
-    from beadcol.engines.registry import ENGINES_FILE
+    from beadcol.harness.cli import main
+    from beadcol.harness.engines.registry import ENGINES_FILE
 
     monkeypatch.setenv(ENGINES_FILE, "")
 

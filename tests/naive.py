@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from beadcol.model.params import Column, Drive
+from beadcol.reference_solver.params import Column, Drive
 
 
 def drive_motion(drive: Drive, t: float) -> tuple[float, float]:

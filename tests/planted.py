@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from beadcol.engines import Outcome
-from beadcol.engines.native import NativeEngine
-from beadcol.scene import Scene
+from beadcol.harness.engines import Outcome
+from beadcol.harness.engines.native import NativeEngine
+from beadcol.harness.scene import Scene
 
 MODULUS_FACTOR = 1 + 1e-7  # R^-1 times this
 PHASE_SHIFT = 1e-5  # rad added to the phase

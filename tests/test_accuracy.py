@@ -11,9 +11,9 @@ import math
 
 import pytest
 
-from beadcol.engines import run_engine, scene_from_dict
-from beadcol.model.solver import Run, simulate, time_step
-from beadcol.scene import SceneError
+from beadcol.harness.engines import run_engine, scene_from_dict
+from beadcol.harness.scene import SceneError
+from beadcol.reference_solver.solver import Run, simulate, time_step
 
 # The issue's small damped column: N = 8, b = 0.05, Omega = 1, Gamma = 0.01, L = 0.04 m,
 # kappa = 1e7 m^2/s^2 (continuum form).
@@ -209,7 +209,7 @@ def test_a_bad_tolerance_names_the_field(run, message):
 def test_agreement_of_two_schemes_uses_their_estimates():
     """native against native-predictor: held to the sum of the rows' estimates plus
     round-off; without estimates (older rows) to the stated truncation tolerance."""
-    from beadcol.report.agreement import ESTIMATED, pair_agreement, tolerance
+    from beadcol.harness.report.agreement import ESTIMATED, pair_agreement, tolerance
 
     base = {"scene_id": "s", "status": "ok", "response_phase": 0.0, "model": "discrete"}
     a = {**base, "engine": "native", "scheme": "velocity-verlet-lammps",
@@ -227,7 +227,7 @@ def test_agreement_of_two_schemes_uses_their_estimates():
 def test_the_lengths_a_tolerance_run_tries():
     """Shortened: ramp, transient and window together, the window 4 periods at least (or
     the scene's if shorter); lengthened: the transient alone."""
-    from beadcol.engines.accuracy import _scaled
+    from beadcol.harness.engines.accuracy import _scaled
 
     base = {**PAPER_30, "drive": {**PAPER_30["drive"], "ramp_periods": 16}}
     scene = _scene(base, transient_periods=40, periods=20)

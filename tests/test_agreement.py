@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from conftest import paper_column, paper_drive
 
-from beadcol.campaigns.onset import bisect_onset
-from beadcol.model.linear import top_response
-from beadcol.model.params import Column, Drive
-from beadcol.model.solver import Run, simulate
+from beadcol.harness.campaigns.onset import bisect_onset
+from beadcol.reference_solver.linear import top_response
+from beadcol.reference_solver.params import Column, Drive
+from beadcol.reference_solver.solver import Run, simulate
 
 
 def _native_vs_linear(b, Omega, run):

@@ -15,15 +15,15 @@ import pandas as pd
 import pytest
 
 import beadcol
-from beadcol import cli
-from beadcol.model.progress import ENV, bars_allowed
+from beadcol.harness import cli
+from beadcol.reference_solver.progress import ENV, bars_allowed
 
 REPO = Path(__file__).resolve().parents[1]
 
 
 def beadcol_cmd(*args, env=None, timeout=120) -> subprocess.CompletedProcess:
     """``beadcol ARGS`` as a subprocess (standard error a pipe, not a terminal)."""
-    return subprocess.run([sys.executable, "-m", "beadcol.cli", *map(str, args)], cwd=REPO,
+    return subprocess.run([sys.executable, "-m", "beadcol", *map(str, args)], cwd=REPO,
                           capture_output=True, text=True, timeout=timeout, env=env)  # fmt: skip
 
 
@@ -76,20 +76,20 @@ def test_no_progress_decides_for_the_process_and_its_workers(clean_env):
     assert cli.main(["--no-progress", "list"]) == 0
     assert os.environ[ENV] == "0"
     assert not bars_allowed()
-    code = "from beadcol.model.progress import bars_allowed; print(bars_allowed())"
+    code = "from beadcol.reference_solver.progress import bars_allowed; print(bars_allowed())"
     child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert child.stdout.strip() == "False", child.stderr
 
 
 def test_progress_follows_whether_stderr_is_a_terminal(clean_env):
-    clean_env.setattr("beadcol.model.progress.stderr_is_terminal", lambda: True)
+    clean_env.setattr("beadcol.reference_solver.progress.stderr_is_terminal", lambda: True)
     assert cli.main(["list"]) == 0
     assert os.environ[ENV] == "1"
     assert bars_allowed()
     assert cli.main(["--no-progress", "list"]) == 0  # the flag wins over a terminal
     assert os.environ[ENV] == "0"
     clean_env.delenv(ENV)
-    clean_env.setattr("beadcol.model.progress.stderr_is_terminal", lambda: False)
+    clean_env.setattr("beadcol.reference_solver.progress.stderr_is_terminal", lambda: False)
     assert cli.main(["list"]) == 0
     assert os.environ[ENV] == "0"
     assert not bars_allowed()
@@ -105,8 +105,8 @@ def test_an_explicit_variable_is_kept_unless_no_progress(clean_env):
 
 def test_the_bars_ask_the_one_decision(clean_env):
     """The sweep's and the work-precision study's bars are disabled when bars are off."""
-    from beadcol.campaigns.sweep import _bar as sweep_bar
-    from beadcol.studies.workprecision import _bar as study_bar
+    from beadcol.harness.campaigns.sweep import _bar as sweep_bar
+    from beadcol.harness.studies.workprecision import _bar as study_bar
 
     for value, disabled in (("0", True), ("1", False)):
         clean_env.setenv(ENV, value)
@@ -179,7 +179,7 @@ def fake_studies(clean_env):
              "workprecision": "run_workprecision", "estimates": "run_estimates"}  # fmt: skip
     assert set(entry) == set(cli.STUDIES)
     for study, function in entry.items():
-        clean_env.setattr(f"beadcol.studies.{study}.{function}",
+        clean_env.setattr(f"beadcol.harness.studies.{study}.{function}",
                           lambda out, quick, _s=study: calls.append((_s, quick)))  # fmt: skip
     return calls
 
@@ -238,7 +238,7 @@ def _bits(x: float) -> bytes:
 
 
 def test_csv_floats_read_back_bit_for_bit(tmp_path):
-    from beadcol.tables import write_table
+    from beadcol.harness.tables import write_table
 
     frame = pd.DataFrame({"x": AWKWARD + [float("nan")], "label": ["a"] * (len(AWKWARD) + 1)})
     path = tmp_path / "t.csv"
@@ -258,7 +258,7 @@ def test_csv_numbers_of_numpy_columns_are_plain(tmp_path):
     """Columns of numpy floats are written as numbers, never as ``np.float64(...)``."""
     import numpy as np
 
-    from beadcol.tables import write_table
+    from beadcol.harness.tables import write_table
 
     path = tmp_path / "t.csv"
     write_table(path, pd.DataFrame({"x": np.array([1e-6, 2.5]), "n": [1, 2]}))

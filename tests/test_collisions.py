@@ -30,9 +30,9 @@ import pandas as pd
 import pytest
 from scipy.integrate import solve_ivp
 
-from beadcol.model import collision
-from beadcol.studies import files
-from beadcol.studies.collisions import law_column, run_collisions
+from beadcol.harness.studies import files
+from beadcol.harness.studies.collisions import law_column, run_collisions
+from beadcol.reference_solver import collision
 
 
 @pytest.fixture(scope="module")

@@ -12,9 +12,9 @@ import os
 
 import pytest
 
-from beadcol.campaigns.campaign import load_campaign
-from beadcol.engines import get, run_engine, scene_from_dict
-from beadcol.shipped import locate
+from beadcol.harness.campaigns.campaign import load_campaign
+from beadcol.harness.engines import get, run_engine, scene_from_dict
+from beadcol.harness.shipped import locate
 
 CAMPAIGN = load_campaign(locate("campaign", "crosscode")[0])
 TWINS = {"lammps": "native", "liggghts": "native-secant", "yade": "native-euler",

@@ -58,7 +58,7 @@ MANY = campaign_text(
 
 
 def sweep_command(campaign: Path, out: Path) -> list[str]:
-    return [sys.executable, "-m", "beadcol.cli", "sweep", str(campaign), "--out", str(out),
+    return [sys.executable, "-m", "beadcol", "sweep", str(campaign), "--out", str(out),
             "--workers", "2"]  # fmt: skip
 
 

@@ -8,18 +8,18 @@ import pandas as pd
 import pytest
 from test_report import _assert_image
 
-from beadcol.campaigns.campaign import load_campaign
-from beadcol.campaigns.regress import compare, make_baseline
-from beadcol.campaigns.sweep import sweep
-from beadcol.engines import load_scene, run_engine
-from beadcol.report.figures import (
+from beadcol.harness.campaigns.campaign import load_campaign
+from beadcol.harness.campaigns.regress import compare, make_baseline
+from beadcol.harness.campaigns.sweep import sweep
+from beadcol.harness.engines import load_scene, run_engine
+from beadcol.harness.report.figures import (
     agreement_figure,
     comparisons,
     response_figure,
     scene_response_figure,
     verdict_line,
 )
-from beadcol.report.plotting import (
+from beadcol.harness.report.plotting import (
     ENGINE_STYLE,
     _quantity,
     b_styles,
@@ -30,8 +30,8 @@ from beadcol.report.plotting import (
     onto,
     unwrap_lag,
 )
-from beadcol.report.tables import agreement_table, read_results
-from beadcol.report.verdict_figures import (
+from beadcol.harness.report.tables import agreement_table, read_results
+from beadcol.harness.report.verdict_figures import (
     matrix_figure,
     pair_cells,
     phase_figure,
@@ -39,8 +39,8 @@ from beadcol.report.verdict_figures import (
     regression_ratios,
     trajectory_figure,
 )
-from beadcol.shipped import shipped_path
-from beadcol.studies import collisions, files
+from beadcol.harness.shipped import shipped_path
+from beadcol.harness.studies import collisions, files
 
 SCENE = str(shipped_path("scene", "paper"))
 SMALL = ["column.n_beads=10", "run.transient_periods=2", "run.periods=4", "run.steady=false"]

@@ -60,8 +60,8 @@ from conftest import CONTRACT_COLUMNS, to_toml, toml_value
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from beadcol.cli import main
-from beadcol.shipped import shipped_path
+from beadcol.harness.cli import main
+from beadcol.harness.shipped import shipped_path
 
 REPO = Path(__file__).resolve().parents[1]
 LIMIT = float(os.environ.get("BEADCOL_FUZZ_LIMIT", "10"))

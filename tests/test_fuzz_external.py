@@ -6,7 +6,7 @@ of printable text), or with exit 2 and exactly one line on stderr naming the eng
 never a hang beyond the time limit, and no process of the code left running after it.
 
 Generated inputs (hypothesis), in the style of ``tests/test_fuzz.py`` (in-process calls of
-``beadcol.cli.main``, a fresh folder each, a time limit per input):
+``beadcol.harness.cli.main``, a fresh folder each, a time limit per input):
 
 - engines files: random names (built-ins' and plug-ins' included), keys, kinds, commands
   and time limits of every TOML type (NaN, infinities, huge and tiny numbers, strings,
@@ -51,8 +51,8 @@ from test_faults import alive
 from test_fuzz import TIMED_OUT
 from test_fuzz import invoke as fuzz_invoke
 
-from beadcol.engines import external
-from beadcol.engines.registry import ENGINES_FILE
+from beadcol.harness.engines import external
+from beadcol.harness.engines.registry import ENGINES_FILE
 
 LIMIT = float(os.environ.get("BEADCOL_FUZZ_LIMIT", "20"))
 SCALE = float(os.environ.get("BEADCOL_FUZZ_SCALE", "1"))

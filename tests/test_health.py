@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from beadcol.model import kernels
-from beadcol.model.params import Column, Drive
-from beadcol.model.solver import Run, simulate
+from beadcol.reference_solver import kernels
+from beadcol.reference_solver.params import Column, Drive
+from beadcol.reference_solver.solver import Run, simulate
 
 
 def _state(n=9):

@@ -162,7 +162,7 @@ def test_a_fifo_as_scene_is_refused_not_waited_on(tmp_path):
     ],
 )  # fmt: skip
 def test_bad_baselines_are_refused_before_the_campaign_runs(tmp_path, text, word):
-    from beadcol.shipped import shipped_path
+    from beadcol.harness.shipped import shipped_path
 
     shipped = shipped_path("baseline", "lammps_regression").read_text()
     if text is None and word == "not numbers":
@@ -193,7 +193,7 @@ def test_ctrl_c_ends_with_one_line_and_no_process_left(tmp_path):
     axes = [{"key": "drive.Omega", "start": 1.0, "stop": 2.0, "num": 12}]
     path = campaign(tmp_path, campaign_text("slow", sets=slow, axes=axes))
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "beadcol.cli", "sweep", str(path), "--out", str(out),
+    command = [sys.executable, "-m", "beadcol", "sweep", str(path), "--out", str(out),
                "--workers", "2"]  # fmt: skip
     proc = subprocess.Popen(command, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True,
@@ -217,8 +217,8 @@ def test_ctrl_c_ends_with_one_line_and_no_process_left(tmp_path):
 
 
 def test_output_piped_into_head(tmp_path):
-    command = (f"set -o pipefail; {sys.executable} -m beadcol.cli info | head -c 1 >/dev/null; "
-               f"{sys.executable} -m beadcol.cli run paper {' '.join(SHRINK)} --engine native "
+    command = (f"set -o pipefail; {sys.executable} -m beadcol info | head -c 1 >/dev/null; "
+               f"{sys.executable} -m beadcol run paper {' '.join(SHRINK)} --engine native "
                f"--engine linear --out {tmp_path / 'r.csv'} | head -c 1 >/dev/null")  # fmt: skip
     done = subprocess.run(["bash", "-c", command], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

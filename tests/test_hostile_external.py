@@ -76,7 +76,7 @@ def engines_file(folder: Path, **engines) -> Path:
 
 
 def beadcol(*args, timeout: float = 120, env: dict | None = None):
-    return subprocess.run([sys.executable, "-m", "beadcol.cli", *map(str, args)], cwd=REPO,
+    return subprocess.run([sys.executable, "-m", "beadcol", *map(str, args)], cwd=REPO,
                           capture_output=True, text=True, timeout=timeout,
                           env=env)  # fmt: skip
 
@@ -114,7 +114,7 @@ def test_engines_file_name_taken_by_builtin_is_refused(tmp_path, cli, name):
 
 def test_rows_versions_and_info_record_the_resolved_command(tmp_path, cli, monkeypatch):
     """Rows and versions.json named no path: which ``lmp`` (or ``mpirun``) ran was unknown."""
-    from beadcol.campaigns.store import versions
+    from beadcol.harness.campaigns.store import versions
 
     bin_ = tmp_path / "bin"
     bin_.mkdir()
@@ -178,9 +178,9 @@ def test_probe_killed_by_a_signal_is_retried_and_never_cached(tmp_path, monkeypa
     """Killing the main process's ``liggghts -h`` recorded "liggghts: unavailable" in
     versions.json while the workers ran every case with 3.8.0 (a probe past its time limit
     likewise)."""
-    from beadcol.campaigns.store import versions
-    from beadcol.engines import external
-    from beadcol.engines.liggghts import LiggghtsEngine, _probe
+    from beadcol.harness.campaigns.store import versions
+    from beadcol.harness.engines import external
+    from beadcol.harness.engines.liggghts import LiggghtsEngine, _probe
 
     monkeypatch.setattr(external, "PROBE_TIMEOUT_S", 1.0)
     calls, kills = tmp_path / "calls", tmp_path / "kills"
@@ -269,7 +269,7 @@ def test_huge_output_is_bounded_in_memory_and_on_disk(tmp_path):
     path = engines_file(tmp_path, flood=[flood], small=[small])
     script = textwrap.dedent(f"""
         import resource, sys
-        from beadcol.cli import main
+        from beadcol.harness.cli import main
         def run(name):
             main(["--engines", {str(path)!r}, "run", "paper", "--set=column.n_beads=5",
                   "--set=run.transient_periods=1", "--set=run.periods=2", "--set=run.steady=false",
@@ -380,7 +380,7 @@ def _interrupted(tmp_path: Path, *argv) -> tuple[int, str, list[int]]:
         sleep 41
     """)  # fmt: skip
     path = engines_file(tmp_path, slow=[code_])
-    command = [sys.executable, "-m", "beadcol.cli", "--engines", str(path), *map(str, argv)]
+    command = [sys.executable, "-m", "beadcol", "--engines", str(path), *map(str, argv)]
     proc = subprocess.Popen(command, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True,
                             preexec_fn=_default_sigint)  # fmt: skip
@@ -407,7 +407,7 @@ def test_ctrl_c_kills_the_commands_process_group(tmp_path):
 def test_ctrl_c_of_a_sweep_ends_its_workers_codes_groups(tmp_path):
     """A sweep's Ctrl-C SIGKILLed its workers, so a code's background children outlived it:
     workers now get SIGTERM first and end their code's group."""
-    from beadcol.shipped import locate
+    from beadcol.harness.shipped import locate
 
     (tmp_path / "c.toml").write_text(
         f'[campaign]\nname = "c"\nscene = "{locate("scene", "paper")[0]}"\n'

@@ -47,7 +47,7 @@ from test_sweep import (
     write,
 )
 
-from beadcol.engines.registry import ENGINES_FILE
+from beadcol.harness.engines.registry import ENGINES_FILE
 
 SMALL = {
     "column.n_beads": 5,
@@ -262,8 +262,8 @@ def test_extra_column_is_found_by_check_rerun(tmp_path, folder, cli):
 
 
 def test_rerun_of_an_external_code_allows_round_off_only(folder):
-    from beadcol import engines
-    from beadcol.report.check import bitwise, differences
+    from beadcol.harness import engines
+    from beadcol.harness.report.check import bitwise, differences
 
     assert bitwise(engines.get("native"))
     assert bitwise(engines.get("linear"))
@@ -311,7 +311,7 @@ def test_engines_file_engine_runs_on_dask_workers(tmp_path, monkeypatch):
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:  # fmt: skip
         done = subprocess.run(
-            [sys.executable, "-m", "beadcol.cli", "--engines", str(engines_file), "sweep",
+            [sys.executable, "-m", "beadcol", "--engines", str(engines_file), "sweep",
              str(campaign), "--out", str(out), "--scheduler", cluster.scheduler_address],
             cwd=REPO, capture_output=True, text=True, timeout=300, env=env,
         )  # fmt: skip
@@ -339,7 +339,7 @@ def test_lost_dask_scheduler_is_one_line_and_keeps_the_finished_cases(tmp_path):
     sweep = None
     try:
         sweep = subprocess.Popen(
-            [sys.executable, "-m", "beadcol.cli", "sweep", str(campaign), "--out", str(out),
+            [sys.executable, "-m", "beadcol", "sweep", str(campaign), "--out", str(out),
              "--scheduler", address], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
             text=True,
         )  # fmt: skip
@@ -429,7 +429,7 @@ def test_disk_full_mid_sweep_names_the_folder(tmp_path):
     if not mounted:
         from unittest import mock
 
-        from beadcol import tables
+        from beadcol.harness import tables
 
         full = os.open("/dev/full", os.O_WRONLY)
         target = tmp_path / "out" / "cases" / "k.json"
@@ -452,7 +452,7 @@ def test_disk_full_mid_sweep_names_the_folder(tmp_path):
 
 
 def test_large_grid_says_it_is_being_built(tmp_path, monkeypatch, capsys):
-    from beadcol.campaigns import campaign as campaign_module
+    from beadcol.harness.campaigns import campaign as campaign_module
 
     monkeypatch.setenv("BEADCOL_PROGRESS", "0")
     monkeypatch.setattr(campaign_module, "PROGRESS_AFTER_S", 0.0, raising=False)
@@ -476,7 +476,7 @@ def test_onset_tolerance_below_doubles_is_refused(tmp_path):
 
 
 def test_onset_bisection_ends_when_the_bracket_cannot_shrink():
-    from beadcol.campaigns.onset import bisect_onset
+    from beadcol.harness.campaigns.onset import bisect_onset
 
     calls = []
 
@@ -580,9 +580,9 @@ ENTRY_KINDS = ["json", "garbage", "fifo", "socket", "folder", "link-in", "link-o
 def test_fuzz_store_entries_never_hang_and_refuse_links(tmp_path_factory, kinds):
     """Any mix of entries in cases/: Store.load sets aside what is not a case file, never
     opens a FIFO or a socket, and the folder is refused when any entry is a link."""
-    from beadcol.campaigns.campaign import load_campaign
-    from beadcol.campaigns.store import Store
-    from beadcol.scene import SceneError
+    from beadcol.harness.campaigns.campaign import load_campaign
+    from beadcol.harness.campaigns.store import Store
+    from beadcol.harness.scene import SceneError
 
     root = tmp_path_factory.mktemp("fuzz")
     campaign = load_campaign(write(root / "fast.toml", FAST))
@@ -643,8 +643,8 @@ JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_
           suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
 @given(value=JSON)
 def test_fuzz_versions_json_shapes_are_read_or_one_line(tmp_path_factory, value):
-    from beadcol.campaigns.store import read_versions
-    from beadcol.scene import SceneError
+    from beadcol.harness.campaigns.store import read_versions
+    from beadcol.harness.scene import SceneError
 
     path = tmp_path_factory.mktemp("v") / "versions.json"
     path.write_text(json.dumps(value))
@@ -675,8 +675,8 @@ VALUES = {"drive.Omega": [1.0, 2.0], "drive.omega": [7.0, 9.0], "drive.frequency
 def test_fuzz_set_and_axis_over_one_quantity_are_refused(tmp_path_factory, data):
     """[set] and [[axis]] over random forms of four quantities: refused exactly when a set
     entry's quantity is swept, with one line naming both keys."""
-    from beadcol.campaigns.campaign import load_campaign
-    from beadcol.scene import SceneError
+    from beadcol.harness.campaigns.campaign import load_campaign
+    from beadcol.harness.scene import SceneError
 
     names = sorted(QUANTITIES)
     swept = data.draw(st.lists(st.sampled_from(names), max_size=2, unique=True))
@@ -727,7 +727,7 @@ def test_engines_with_a_hyphen_resume_without_rerunning(tmp_path):
     import subprocess
     import sys
 
-    from beadcol.shipped import locate
+    from beadcol.harness.shipped import locate
 
     scene = locate("scene", "paper")[0]
     (tmp_path / "c.toml").write_text(
@@ -758,7 +758,7 @@ def test_check_finds_versions_json_that_disagrees_with_the_rows(tmp_path):
     import subprocess
     import sys
 
-    from beadcol.shipped import locate
+    from beadcol.harness.shipped import locate
 
     scene = locate("scene", "paper")[0]
     (tmp_path / "c.toml").write_text(

@@ -19,10 +19,10 @@ import pytest
 from conftest import to_toml
 from test_sweep import beadcol
 
-from beadcol import engines
-from beadcol.engines.external import measure_heights
-from beadcol.engines.kratos import KratosEngine, inputs
-from beadcol.model.solver import schedule
+from beadcol.harness import engines
+from beadcol.harness.engines.external import measure_heights
+from beadcol.harness.engines.kratos import KratosEngine, inputs
+from beadcol.reference_solver.solver import schedule
 
 WHY = KratosEngine.unavailable()
 if WHY and not os.environ.get("CI"):
@@ -200,7 +200,7 @@ def test_a_time_out_is_a_failed_row(tmp_path):
 
 
 def test_kratos_absent_is_unavailable_and_a_failed_row(tmp_path, monkeypatch):
-    import beadcol.engines.kratos as kratos
+    import beadcol.harness.engines.kratos as kratos
 
     monkeypatch.setattr(kratos, "DISTRIBUTIONS", ("KratosMultiphysics", "NoSuchKratosApp"))
     kratos._probe.cache_clear()

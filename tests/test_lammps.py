@@ -7,12 +7,12 @@ import shutil
 import numpy as np
 import pytest
 
-import beadcol.engines.lammps as lammps_engine
-from beadcol.engines import run_engine, scene_from_dict
-from beadcol.engines.lammps import deck as decks
-from beadcol.engines.lammps import timing
-from beadcol.model import kernels
-from beadcol.model.solver import schedule
+import beadcol.harness.engines.lammps as lammps_engine
+from beadcol.harness.engines import run_engine, scene_from_dict
+from beadcol.harness.engines.lammps import deck as decks
+from beadcol.harness.engines.lammps import timing
+from beadcol.reference_solver import kernels
+from beadcol.reference_solver.solver import schedule
 
 
 def scene(kind="bead", pair_style="granular", n_beads=10, b=0.0, clip=False, periods=(2, 10),

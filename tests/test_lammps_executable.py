@@ -172,8 +172,8 @@ def test_debian_lmp_records_the_window_or_every_step(tmp_path, engines_file, kin
     to 1e-9, the bouncing column's first separation at the same step."""
     import numpy as np
 
-    from beadcol.engines import run_engine, scene_from_dict
-    from beadcol.engines.lammps.executable import load
+    from beadcol.harness.engines import run_engine, scene_from_dict
+    from beadcol.harness.engines.lammps.executable import load
 
     sc = scene_from_dict({
         "column": {"n_beads": 3, "length": 1.5, "kappa": 2000.0, "b": 0.3, "density": 2500.0},

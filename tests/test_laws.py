@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 from naive import naive_run
 
-from beadcol.model import linear, theory
-from beadcol.model.params import Column, ContactLaw, Drive
-from beadcol.model.solver import Run, simulate, time_step
+from beadcol.reference_solver import linear, theory
+from beadcol.reference_solver.params import Column, ContactLaw, Drive
+from beadcol.reference_solver.solver import Run, simulate, time_step
 
 RADIUS, DENSITY, G = 1e-3, 2500.0, 9.81  # glass beads (m, kg/m^3, m/s^2)
 MASS = 4.0 / 3.0 * math.pi * RADIUS**3 * DENSITY
@@ -122,7 +122,7 @@ def test_hooke_discrete_response_converges_to_the_trigonometric_continuum(cd):
 def test_the_law_table(tmp_path):
     """``beadcol bench --only laws --quick``: every law on LAMMPS to round-off, native to the
     linear response once extrapolated, the continuum approached as 1/N where it exists."""
-    from beadcol.studies.laws import run_laws
+    from beadcol.harness.studies.laws import run_laws
 
     table = run_laws(tmp_path, quick=True)
     assert len(table) == 11  # every law of data/studies/laws.toml, on the bead drive

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from beadcol.engines import run_engine, scene_from_dict
-from beadcol.model import linear
+from beadcol.harness.engines import run_engine, scene_from_dict
+from beadcol.reference_solver import linear
 
 # soft beads (R = 1 mm): rest overlaps of 1e-6 to 1e-4 m, first resonance 10 to 100 Hz
 HERTZ = {"law": "hertz", "young": 1e7, "poisson": 0.3}

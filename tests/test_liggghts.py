@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from test_laws_lammps import scene
 
-from beadcol.engines import run_engine
-from beadcol.engines.liggghts import LiggghtsEngine
+from beadcol.harness.engines import run_engine
+from beadcol.harness.engines.liggghts import LiggghtsEngine
 
 if shutil.which("liggghts") is None and not os.environ.get("CI"):
     pytest.skip("no LIGGGHTS executable liggghts (apt-get install --no-install-recommends "
@@ -128,7 +128,7 @@ def test_hard_glass_beads_need_and_get_hard_particles(tmp_path):
 
 def test_undamped_restitution_is_one_not_a_damping_error():
     """981d7bc: e = 1 said 'cannot damp this much (beta = -0 >= 1)'."""
-    from beadcol.engines.liggghts import _restitution_for
+    from beadcol.harness.engines.liggghts import _restitution_for
 
     assert _restitution_for(0.0, 1e6, 1e-3) == 1.0
     with pytest.raises(ValueError, match="negative damping"):

@@ -1,4 +1,4 @@
-"""Tests of the exact discrete linear response (beadcol.model.linear)."""
+"""Tests of the exact discrete linear response (beadcol.reference_solver.linear)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 from scipy.special import gamma as gamma_fn
 from scipy.special import jv
 
-from beadcol.model import params
-from beadcol.model.linear import (
+from beadcol.reference_solver import params
+from beadcol.reference_solver.linear import (
     bead_amplitudes,
     eigenfrequencies,
     highest_eigenfrequency,
@@ -30,13 +30,13 @@ def _rinv_local(Omega, b=0.0):
 
 
 try:  # the project's continuum theory, if present
-    from beadcol.model.theory import reciprocal_response as _rinv_theory
+    from beadcol.reference_solver.theory import reciprocal_response as _rinv_theory
 except ImportError:  # pragma: no cover - depends on the tree
     _rinv_theory = None
 
 
 def _rinv(Omega, b=0.0):
-    """Continuum R^{-1}: beadcol.model.theory if available, else the local helper."""
+    """Continuum R^{-1}: beadcol.reference_solver.theory if available, else the local helper."""
     if _rinv_theory is not None:
         return complex(_rinv_theory(Omega, b))
     return _rinv_local(Omega, b)

@@ -1,4 +1,4 @@
-"""The native column solver (beadcol.model.solver) against an independent numpy twin.
+"""The native column solver (beadcol.reference_solver.solver) against an independent numpy twin.
 
 * Trajectories: the numba kernel and ``tests/naive.py`` integrate the same equations with the
   same velocity-Verlet sequence (LAMMPS' order), so their top-bead trajectories, final states,
@@ -23,10 +23,17 @@ import pytest
 from naive import naive_response, naive_run
 from scipy.optimize import brentq
 
-from beadcol.model import kernels
-from beadcol.model.collision import pade_restitution
-from beadcol.model.params import Column, Drive
-from beadcol.model.solver import HERTZ_TIME, ColumnState, Run, impact_speed, simulate, time_step
+from beadcol.reference_solver import kernels
+from beadcol.reference_solver.collision import pade_restitution
+from beadcol.reference_solver.params import Column, Drive
+from beadcol.reference_solver.solver import (
+    HERTZ_TIME,
+    ColumnState,
+    Run,
+    impact_speed,
+    simulate,
+    time_step,
+)
 
 RADIUS = 1e-3  # m
 DENSITY = 2500.0  # kg/m^3
@@ -342,7 +349,7 @@ def test_response_run_stores_no_trajectory():
 @pytest.mark.parametrize("xi_rest", [0.0, 1e-9, 3e-3, 0.19])
 def test_force_increment_equals_the_contact_law(xi_rest):
     """The sweeps' increment over the rest force plus the rest force is the contact law."""
-    from beadcol.model.kernels import elastic_increment, viscoelastic_force
+    from beadcol.reference_solver.kernels import elastic_increment, viscoelastic_force
 
     k = 7.3e6
     rest = k * xi_rest**1.5
@@ -391,8 +398,8 @@ def test_sweeps_leave_the_series_far_from_rest():
     """The series is taken only while every contact is near rest: the paper's column at
     A0 = 0.1 mm stays near rest at every step, a glass column whose top contact opens does
     not, and a column without gravity (no load) never is."""
-    from beadcol import shipped
-    from beadcol.scene import load_scene
+    from beadcol.harness import shipped
+    from beadcol.harness.scene import load_scene
 
     for name, far in (("paper", 0), ("glass", None)):
         sc = load_scene(shipped.locate("scene", name)[0])
@@ -418,8 +425,8 @@ def test_a_fresh_process_does_not_count_loading_the_kernels():
 
     code = (
         "import time\n"
-        "from beadcol.engines import scene_from_dict\n"
-        "from beadcol.model.solver import simulate\n"
+        "from beadcol.harness.engines import scene_from_dict\n"
+        "from beadcol.reference_solver.solver import simulate\n"
         "sc = scene_from_dict({'column': {'n_beads': 8, 'length': 0.04, 'kappa': 1e7,\n"
         "    'b': 0.05, 'density': 2500.0},\n"
         "    'drive': {'kind': 'bead', 'Omega': 1.0, 'Gamma': 0.01},\n"
@@ -436,7 +443,7 @@ def test_a_fresh_process_does_not_count_loading_the_kernels():
 
 def test_trajectory_file_reads_back_bit_for_bit(tmp_path):
     """The trajectory CSV holds every sample exactly, with t_s = n dt, header first."""
-    from beadcol.tables import write_trajectory
+    from beadcol.harness.tables import write_trajectory
 
     column, drive = scene(3, "bead", "clipped", 0.5, 0.0)
     res = simulate(column, drive, Run(transient_periods=1.0, periods=2.0, trajectory=True))

@@ -4,10 +4,10 @@ import dataclasses
 
 import numpy as np
 
-from beadcol.campaigns.onset import onset_row
-from beadcol.engines import load_scene, run_engine
-from beadcol.model.solver import simulate
-from beadcol.shipped import shipped_path
+from beadcol.harness.campaigns.onset import onset_row
+from beadcol.harness.engines import load_scene, run_engine
+from beadcol.harness.shipped import shipped_path
+from beadcol.reference_solver.solver import simulate
 
 STIFF = shipped_path("scene", "stiff_column")
 

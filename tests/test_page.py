@@ -26,8 +26,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from beadcol.report.page import write_page
-from beadcol.shipped import shipped_path
+from beadcol.harness.report.page import write_page
+from beadcol.harness.shipped import shipped_path
 
 CHROMIUM = shutil.which("chromium")
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-sync",
@@ -227,7 +227,7 @@ def campaign_file(path: Path, name: str, engines: list[str]) -> Path:
 def beadcol(*args) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(TESTS), env.get("PYTHONPATH")]))
-    return subprocess.run([sys.executable, "-m", "beadcol.cli", *map(str, args)], cwd=REPO,
+    return subprocess.run([sys.executable, "-m", "beadcol", *map(str, args)], cwd=REPO,
                           env=env, capture_output=True, text=True, timeout=600)  # fmt: skip
 
 
@@ -255,9 +255,9 @@ def test_end_to_end_passing_campaign(tmp_path, browser):
 def test_end_to_end_failing_campaign(tmp_path, browser, monkeypatch):
     import planted
 
-    from beadcol.campaigns.campaign import load_campaign
-    from beadcol.campaigns.sweep import sweep
-    from beadcol.engines import registry
+    from beadcol.harness.campaigns.campaign import load_campaign
+    from beadcol.harness.campaigns.sweep import sweep
+    from beadcol.harness.engines import registry
 
     registry.register(planted.ScaledModulus)
     registry.register(planted.ShiftedPhase)

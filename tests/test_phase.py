@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from beadcol.engines import run_engine, scene_from_dict
-from beadcol.model.solver import schedule
+from beadcol.harness.engines import run_engine, scene_from_dict
+from beadcol.reference_solver.solver import schedule
 
 # (drive settings, what they test): the reported small drive, whose contacts never open, and
 # a drive above the separation threshold, whose contacts open so the clipping acts

@@ -21,10 +21,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from beadcol import engines
-from beadcol.engines import registry
-from beadcol.engines.tolerance import TOLERANCES, tolerance
-from beadcol.shipped import shipped_path
+from beadcol.harness import engines
+from beadcol.harness.engines import registry
+from beadcol.harness.engines.tolerance import TOLERANCES, tolerance
+from beadcol.harness.shipped import shipped_path
 
 PLUGIN = Path(__file__).parent / "plugin"
 # A small paper column: 8 beads, L = 4 m (R = 0.25 m), b = 0.03, A0 = 1e-4 m.
@@ -251,7 +251,7 @@ def test_toy_is_exact_in_time(toy_module):
     """The toy's top bead equals a DOP853 solution of the same linear equations."""
     from scipy.integrate import solve_ivp
 
-    from beadcol.model.kernels import drive_at
+    from beadcol.reference_solver.kernels import drive_at
 
     for extra in ([], ["drive.ramp_periods=3", "drive.phase=0.4", "drive.kind=wall"]):
         scene = _small_scene("column.n_beads=3", "column.length=1.5", "run.transient_periods=3",

@@ -2,7 +2,7 @@
 
 import pytest
 
-from beadcol.studies.precision import TARGET, finite_n, run_precision
+from beadcol.harness.studies.precision import TARGET, finite_n, run_precision
 
 
 @pytest.fixture(scope="module")

@@ -10,16 +10,16 @@ import pandas as pd
 import pytest
 from junitparser import JUnitXml
 
-from beadcol.shipped import shipped_path
+from beadcol.harness.shipped import shipped_path
 
 ROOT = Path(__file__).resolve().parent.parent
 CAMPAIGN = shipped_path("campaign", "lammps_regression")
 BASELINE = shipped_path("baseline", "lammps_regression")
-SCHEMA = json.loads((ROOT / "src/beadcol/data/schemas/summary.schema.json").read_text())
+SCHEMA = json.loads((ROOT / "harness/data/schemas/summary.schema.json").read_text())
 
 
 def regress(campaign, baseline, out):
-    cmd = [sys.executable, "-m", "beadcol.cli", "regress", str(campaign), "--baseline",
+    cmd = [sys.executable, "-m", "beadcol", "regress", str(campaign), "--baseline",
            str(baseline), "--out", str(out), "--workers", "2"]  # fmt: skip
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
 
@@ -95,9 +95,9 @@ def test_unreadable_baseline_is_bad_input(tmp_path):
 def test_the_shipped_baseline_has_todays_scene_ids():
     """Every entry of the shipped baseline has its case's scene id now (nothing is run): a
     stale baseline says `scene changed` on every check. Remake it with `beadcol regress
-    lammps_regression --update --baseline src/beadcol/data/baselines/lammps_regression.csv`."""
-    from beadcol.campaigns.campaign import load_campaign
-    from beadcol.shipped import locate
+    lammps_regression --update --baseline harness/data/baselines/lammps_regression.csv`."""
+    from beadcol.harness.campaigns.campaign import load_campaign
+    from beadcol.harness.shipped import locate
 
     campaign = load_campaign(locate("campaign", "lammps_regression")[0])
     now = {}
@@ -127,7 +127,7 @@ def _row(case, engine, scene_id, rr, phase):
 
 def _baseline(tmp_path):
     """A two-case baseline through read_baseline, its scene ids digits (and an 'e')."""
-    from beadcol.campaigns.regress import read_baseline
+    from beadcol.harness.campaigns.regress import read_baseline
 
     entries = [_entry(c, e, sid, 0.6, -0.01, 1e-12 if e == "lammps" else 1e-8)
                for c, sid in (("a", "1234567890123456"), ("b", "12345e6789012345"))
@@ -140,7 +140,7 @@ def _baseline(tmp_path):
 def test_against_the_lines_name_the_engine_that_ran(tmp_path):
     """--against lmp2021: the reference's entries are checked on lmp2021's rows and their
     lines say lmp2021; the other engines' lines keep their names."""
-    from beadcol.campaigns.regress import compare
+    from beadcol.harness.campaigns.regress import compare
 
     baseline = _baseline(tmp_path)
     rows = [_row("a", "lmp2021", "1234567890123456", 0.6 + 3e-13, -0.01),
@@ -160,7 +160,7 @@ def test_against_the_lines_name_the_engine_that_ran(tmp_path):
 
 
 def test_without_against_the_lines_name_the_baselines_engines(tmp_path):
-    from beadcol.campaigns.regress import compare
+    from beadcol.harness.campaigns.regress import compare
 
     baseline = _baseline(tmp_path)
     rows = [_row(c, e, sid, 0.6, -0.01) for c, sid in (("a", "1234567890123456"),

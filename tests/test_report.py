@@ -7,16 +7,16 @@ import pandas as pd
 import pytest
 from matplotlib.image import imread
 
-from beadcol.campaigns.campaign import load_campaign
-from beadcol.campaigns.sweep import sweep
-from beadcol.engines.tolerance import TOLERANCES
-from beadcol.model import theory
-from beadcol.report import report
-from beadcol.report.agreement import agreement, wrap_phase
-from beadcol.report.figures import discrete_reciprocal_response
-from beadcol.report.tables import FINITE_AMPLITUDE, regime
-from beadcol.scene import SceneError
-from beadcol.shipped import shipped_path
+from beadcol.harness.campaigns.campaign import load_campaign
+from beadcol.harness.campaigns.sweep import sweep
+from beadcol.harness.engines.tolerance import TOLERANCES
+from beadcol.harness.report import report
+from beadcol.harness.report.agreement import agreement, wrap_phase
+from beadcol.harness.report.figures import discrete_reciprocal_response
+from beadcol.harness.report.tables import FINITE_AMPLITUDE, regime
+from beadcol.harness.scene import SceneError
+from beadcol.harness.shipped import shipped_path
+from beadcol.reference_solver import theory
 
 SCENE = str(shipped_path("scene", "paper"))
 OMEGAS = [0.4, 0.7, 1.0]  # below the first resonance: a 4-period window resolves them

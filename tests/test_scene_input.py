@@ -1,6 +1,6 @@
 """Bad scene input through the real command line: exit 2, one line naming file and key.
 
-Every case runs ``python -m beadcol.cli run`` as a subprocess on a small valid scene (the
+Every case runs ``python -m beadcol run`` as a subprocess on a small valid scene (the
 paper's scene with 5 beads and 3 drive periods) changed in one way, and checks CONTRACT.md's
 promise for bad input: exit status 2, exactly one line on stderr that names the file (or the
 command-line option) and the offending key, no traceback, and no result file written.
@@ -59,7 +59,7 @@ FILE, SET, ENGINE = "file", "--set", "--engine"
 def beadcol(*args, cwd=REPO) -> subprocess.CompletedProcess:
     """The real command line, as a subprocess in the repository root."""
     return subprocess.run(
-        [sys.executable, "-m", "beadcol.cli", *map(str, args)],
+        [sys.executable, "-m", "beadcol", *map(str, args)],
         cwd=cwd, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
 
@@ -242,7 +242,7 @@ def test_bad_input(outcomes, name):
 
 def test_bases_are_valid():
     """Every bad case is one change away from a valid scene (checked in-process, fast)."""
-    from beadcol.engines import scene_from_dict
+    from beadcol.harness.engines import scene_from_dict
 
     for base in (BASE, MATERIAL):
         scene_from_dict(copy.deepcopy(base), "base")
@@ -250,8 +250,8 @@ def test_bases_are_valid():
 
 def test_unstable_dt_message_gives_the_bound(outcomes):
     """A fixed dt above the stability bound: the message gives the bound in seconds."""
-    from beadcol.engines import scene_from_dict
-    from beadcol.model.solver import stability_bound
+    from beadcol.harness.engines import scene_from_dict
+    from beadcol.reference_solver.solver import stability_bound
 
     good = scene_from_dict(copy.deepcopy(BASE), "base")
     bound = stability_bound(good.column, good.drive)
@@ -315,7 +315,7 @@ def test_set_changes_n_beads(outcomes):
 )  # fmt: skip
 def test_set_replaces_the_files_other_form(outcomes, name, changes):
     """--set drive.Gamma on a scene that gives amplitude: the scene of a file giving Gamma."""
-    from beadcol.engines import scene_from_dict
+    from beadcol.harness.engines import scene_from_dict
 
     row = _good(outcomes, name)[0][0]
     assert row["status"] == "ok", row["message"]

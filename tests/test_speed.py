@@ -1,4 +1,4 @@
-"""The speed study (beadcol.studies.speed) in quick mode: files, columns, sane numbers, memory.
+"""The speed study (beadcol.harness.studies.speed), quick: files, columns, sane numbers, memory.
 
 Timings are for the benchmark, not for tests: only positivity and finiteness are asserted.
 """
@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import beadcol.engines.lammps as lammps_engine
-from beadcol import engines
-from beadcol.engines.lammps import timing
-from beadcol.studies import speed
+import beadcol.harness.engines.lammps as lammps_engine
+from beadcol.harness import engines
+from beadcol.harness.engines.lammps import timing
+from beadcol.harness.studies import speed
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The stability suite (beadcol.studies.stability) in quick mode: a row for every scene and
+"""The stability suite (beadcol.harness.studies.stability) in quick mode: a row for every scene and
 engine, ok rows pass their accuracy check, and the behaviour measured for each hard scene.
 
 The suite runs once per module, as ``beadcol bench --quick --only stability`` from an empty
@@ -18,12 +18,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import beadcol.engines.lammps as lammps_engine
-from beadcol import engines
-from beadcol.engines import run_engine, scene_from_dict
-from beadcol.model.solver import STEP_FRACTION
-from beadcol.scene import SceneError
-from beadcol.studies import stability
+import beadcol.harness.engines.lammps as lammps_engine
+from beadcol.harness import engines
+from beadcol.harness.engines import run_engine, scene_from_dict
+from beadcol.harness.scene import SceneError
+from beadcol.harness.studies import stability
+from beadcol.reference_solver.solver import STEP_FRACTION
 
 STATUSES = {"ok", "failed", "refused", "skipped"}
 

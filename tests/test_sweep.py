@@ -27,7 +27,7 @@ from pathlib import Path
 
 import pytest
 
-from beadcol.shipped import shipped_path
+from beadcol.harness.shipped import shipped_path
 
 REPO = Path(__file__).resolve().parents[1]
 SCENE = shipped_path("scene", "paper")
@@ -76,7 +76,7 @@ def write(path: Path, text: str) -> Path:
 
 def beadcol(*args, timeout: float = 120) -> subprocess.CompletedProcess:
     """``beadcol ARGS`` as a subprocess of this interpreter, in the repository."""
-    return subprocess.run([sys.executable, "-m", "beadcol.cli", *map(str, args)], cwd=REPO,
+    return subprocess.run([sys.executable, "-m", "beadcol", *map(str, args)], cwd=REPO,
                           capture_output=True, text=True, timeout=timeout)  # fmt: skip
 
 
@@ -87,7 +87,7 @@ def sweep_ok(campaign: Path, out: Path, *extra) -> subprocess.CompletedProcess:
 
 
 def campaign_keys(campaign: Path) -> list[str]:
-    from beadcol.campaigns.campaign import load_campaign
+    from beadcol.harness.campaigns.campaign import load_campaign
 
     return [case.key for case in load_campaign(campaign).cases]
 
@@ -135,7 +135,7 @@ def test_sigkill_then_rerun_completes_with_only_the_missing_cases(tmp_path, slow
                                                                   reference):  # fmt: skip
     keys = campaign_keys(slow_campaign)
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "beadcol.cli", "sweep", str(slow_campaign), "--out",
+    command = [sys.executable, "-m", "beadcol", "sweep", str(slow_campaign), "--out",
                str(out), "--workers", "2"]  # fmt: skip
     proc = subprocess.Popen(command, cwd=REPO, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
@@ -324,8 +324,8 @@ def test_bad_campaign_is_one_line_exit_2_and_writes_nothing(name, bad_runs):
 
 def test_external_codes_are_submitted_first_in_campaign_order():
     """The longest rows start first: every LAMMPS case before the native ones."""
-    from beadcol.campaigns.campaign import load_campaign
-    from beadcol.campaigns.sweep import slowest_first
+    from beadcol.harness.campaigns.campaign import load_campaign
+    from beadcol.harness.campaigns.sweep import slowest_first
 
     campaign = load_campaign(shipped_path("campaign", "paper_figure_tolerance"))
     order = slowest_first(campaign.cases)

@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.special import gamma, jv
 
-from beadcol.model import params, theory
+from beadcol.reference_solver import params, theory
 
 
 def paper_formula(Omega):

@@ -3,9 +3,9 @@
 import pandas as pd
 import pytest
 
-from beadcol.cli import main
-from beadcol.engines import load_scene, run_engine
-from beadcol.shipped import locate
+from beadcol.harness.cli import main
+from beadcol.harness.engines import load_scene, run_engine
+from beadcol.harness.shipped import locate
 
 SMALL = ["column.n_beads=10", "run.transient_periods=3", "run.periods=4"]
 
@@ -44,7 +44,7 @@ def test_an_unmet_tolerance_is_said_and_counted(tmp_path, capsys, monkeypatch):
 
     The step search stops at its first step here (``MAX_STEPS`` = 1), as it stops at its
     last one or where a smaller step no longer helps (round-off)."""
-    from beadcol.engines import accuracy
+    from beadcol.harness.engines import accuracy
 
     monkeypatch.setattr(accuracy, "MAX_STEPS", 1)
     out = tmp_path / "r.csv"
@@ -58,8 +58,8 @@ def test_an_unmet_tolerance_is_said_and_counted(tmp_path, capsys, monkeypatch):
     assert row.message.startswith("run.tolerance = 1e-09 not met: error_estimate")
     assert "not met" in capsys.readouterr().out
 
-    from beadcol.report.tables import agreement_table, read_frame
-    from beadcol.report.verdict import summary
+    from beadcol.harness.report.tables import agreement_table, read_frame
+    from beadcol.harness.report.verdict import summary
 
     frame = read_frame(pd.read_csv(out))
     result = summary(frame, agreement_table(frame))

@@ -12,15 +12,15 @@ import jsonschema
 import pytest
 from junitparser import Failure, JUnitXml, Skipped
 
-from beadcol import shipped
-from beadcol.campaigns.campaign import load_campaign
-from beadcol.engines.tolerance import EPS, ROUNDOFF_SAFETY
-from beadcol.report.agreement import pair_agreement
-from beadcol.scene import SceneError
+from beadcol.harness import shipped
+from beadcol.harness.campaigns.campaign import load_campaign
+from beadcol.harness.engines.tolerance import EPS, ROUNDOFF_SAFETY
+from beadcol.harness.report.agreement import pair_agreement
+from beadcol.harness.scene import SceneError
 
 TESTS = Path(__file__).parent
 REPO = TESTS.parent
-SCHEMA = json.loads((REPO / "src/beadcol/data/schemas/summary.schema.json").read_text())
+SCHEMA = json.loads((REPO / "harness/data/schemas/summary.schema.json").read_text())
 PLANTED = ["native", "planted:ScaledModulus", "planted:ShiftedPhase", "linear"]
 
 

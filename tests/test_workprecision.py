@@ -1,4 +1,4 @@
-"""The cross-code work-precision study (beadcol.studies.workprecision) in quick mode.
+"""The cross-code work-precision study (beadcol.harness.studies.workprecision) in quick mode.
 
 Native, native-secant and LAMMPS (and LIGGGHTS when installed; both required in CI) on the
 study's scene at dt_auto and dt_auto / 2. What is asserted:
@@ -26,12 +26,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from beadcol.engines import Engine, get, register
-from beadcol.engines import registry as engine_registry
-from beadcol.engines.native import NativeEngine
-from beadcol.scene import SceneError
-from beadcol.studies import files
-from beadcol.studies import workprecision as wp
+from beadcol.harness.engines import Engine, get, register
+from beadcol.harness.engines import registry as engine_registry
+from beadcol.harness.engines.native import NativeEngine
+from beadcol.harness.scene import SceneError
+from beadcol.harness.studies import files
+from beadcol.harness.studies import workprecision as wp
 
 CI = bool(os.environ.get("CI"))
 TWINS = {"lammps": "native", "liggghts": "native-secant"}

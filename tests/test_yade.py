@@ -18,11 +18,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from beadcol.engines import run_engine, scene_from_dict
-from beadcol.engines.yade import SCHEME, YadeEngine, _probe
-from beadcol.engines.yade.script import Script
-from beadcol.model.response import response_from_samples
-from beadcol.model.solver import schedule
+from beadcol.harness.engines import run_engine, scene_from_dict
+from beadcol.harness.engines.yade import SCHEME, YadeEngine, _probe
+from beadcol.harness.engines.yade.script import Script
+from beadcol.reference_solver.response import response_from_samples
+from beadcol.reference_solver.solver import schedule
 
 if shutil.which("yade") is None and not os.environ.get("CI"):
     pytest.skip("no Yade executable yade (apt-get install --no-install-recommends yade)",

@@ -30,10 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
-from beadcol.engines import Engine, Outcome
-from beadcol.model.response import response_from_samples
-from beadcol.model.solver import schedule
-from beadcol.scene import OptionSection, Scene
+from beadcol.harness.engines import Engine, Outcome
+from beadcol.harness.scene import OptionSection, Scene
+from beadcol.reference_solver.response import response_from_samples
+from beadcol.reference_solver.solver import schedule
 
 __all__ = ["ToyEngine", "__version__"]
 

@@ -1,0 +1,1 @@
+"""The harness: scenes, engines, campaigns, report, studies, the command line."""

@@ -1,0 +1,162 @@
+"""LAMMPS executables as engines: the LAMMPS a user has (any build, any version, MPI).
+
+Each is named in an engines file (``beadcol --engines FILE``, or the environment variable
+``BEADCOL_ENGINES``)::
+
+    [engine.lmp2021]
+    kind = "lammps-executable"
+    command = ["lmp"]                 # or ["mpirun", "--allow-run-as-root", "-np", "2", "lmp"]
+    timeout_s = 600                   # optional
+
+It renders the in-process engine's templates, recording the top bead with ``fix ave/time`` to
+a file at 17 digits, runs the command (its programs resolved, ``external.resolve``) on the
+deck in its own folder, and measures the heights with the same code. Its version is read
+from the executable's own output. A name taken by a built-in or a plug-in, and a time limit
+that is not a finite number of seconds in (0, 1e7], are refused when the file is read.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import shlex
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+from beadcol.harness.engines.external import (
+    TransientProbe,
+    ask,
+    failure,
+    one_line,
+    probe_cache,
+    read_numbers,
+    resolve,
+    run_code,
+)
+from beadcol.harness.engines.lammps import LammpsEngine
+from beadcol.harness.engines.lammps.deck import Deck
+from beadcol.harness.scene import SceneError
+
+KIND = "lammps-executable"
+KEYS = {"kind", "command", "timeout_s"}
+MAX_TIMEOUT_S = 1e7  # s: a time limit beyond this is a mistake (inf, a typo)
+
+
+@probe_cache
+def _probe(command: tuple[str, ...]) -> tuple[str, str]:
+    """Return (version, why it cannot run) of a LAMMPS command line, asked with ``-h``.
+
+    Why it cannot quotes the command's own last lines of output when it is not LAMMPS; a
+    probe that a signal or its time limit ended twice is not cached (``probe_cache``).
+    """
+    shown = shlex.join(command)
+    try:
+        done = ask([*command, "-h"])
+    except TransientProbe:
+        raise
+    except RuntimeError as err:
+        return "", str(err)
+    banner = re.search(r"Large-scale Atomic/Molecular Massively Parallel Simulator - ([^\n]*)",
+                       done.output)  # fmt: skip
+    if not banner:
+        said = done.last_lines()
+        return "", (f"{shown}: not LAMMPS (no LAMMPS banner in its -h output; {done.status}"
+                    + (f": {said})" if said else ", no output)"))  # fmt: skip
+    date = banner.group(1)[:11].strip()
+    try:
+        version = datetime.strptime(date, "%d %b %Y").strftime("%Y%m%d")
+    except ValueError:
+        return "", f"{shown}: a LAMMPS banner whose date does not read: {one_line(date, 80)!r}"
+    text = done.output
+    missing = [s for s in ("granular", "wall/gran") if not re.search(rf"\b{re.escape(s)}\b", text)]
+    if missing:
+        return version, f"LAMMPS {version} at {command[0]} lacks {', '.join(missing)} (GRANULAR)"
+    return version, ""
+
+
+class LammpsExecutable(LammpsEngine):
+    """A LAMMPS executable, named in an engines file; subclassed once per named command."""
+
+    description = "a LAMMPS executable"
+    options = LammpsEngine.options
+    columns = (*LammpsEngine.columns, "engine_command")
+    record = "file"
+    command: tuple[str, ...] = ()
+    timeout_s: float = 3600.0
+
+    @classmethod
+    def probe(cls) -> tuple[str, str]:
+        """Return the executable's version date, from its banner, and why it cannot run."""
+        return _probe(cls.command)
+
+    @classmethod
+    def commands(cls) -> list[str]:
+        """Return the command line, its program (and an MPI launcher's program) resolved."""
+        return resolve(cls.command)
+
+    @classmethod
+    def info(cls) -> list[str]:
+        """Return the command line, as given and as resolved."""
+        return [f"command: {shlex.join(cls.command)}", f"runs: {cls.command_text()}"]
+
+    def simulate(self, deck: Deck) -> tuple[np.ndarray, np.ndarray | None]:
+        """Run the executable on the deck; the heights it printed."""
+        folder = deck.path.parent
+        record = folder / "top.txt"
+        record.unlink(missing_ok=True)
+        command = [*self.commands(), "-in", deck.path.name, "-log", "log.lammps"]
+        done = run_code(command, folder, self.timeout_s, "screen.txt")
+        why = failure(done, "ERROR")
+        if why:
+            raise RuntimeError(why)
+        # fix ave/time writes the step, then the heights, from the first recorded step on
+        expected = np.arange(deck.first_recorded, deck.steps + 1)
+        values = read_numbers(record, expected.size)
+        if values.shape[0] != expected.size or not np.array_equal(values[:, 0], expected):
+            raise RuntimeError(f"recorded {values.shape[0]} samples, expected {expected.size}")
+        columns = 2 + bool(deck.below_id)
+        if values.shape[1] != columns:
+            raise RuntimeError(f"record top.txt has {values.shape[1]} columns, expected {columns}")
+        z = np.empty((deck.steps + 1, values.shape[1] - 1))
+        z[deck.first_recorded :] = values[:, 1:]
+        z[: deck.first_recorded] = values[0, 1:]
+        below = z[:, 1] if deck.below_id else None
+        return z[:, 0], below
+
+
+def load(path: str | Path) -> dict[str, type[LammpsExecutable]]:
+    """Read an engines file: name -> engine class (SceneError naming the file and key)."""
+    from beadcol.harness.scene import read_toml
+
+    source = str(path)
+    data = read_toml(path)
+    table = data.get("engine")
+    if set(data) - {"engine"} or not isinstance(table, dict):
+        raise SceneError(f"{source}: must hold [engine.NAME] tables only")
+    out = {}
+    for name, spec in table.items():
+        where = f"{source}: engine.{name}"
+        if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]*", name):
+            raise SceneError(f"{where}: a name of letters, digits, '_' and '-'")
+        if not isinstance(spec, dict) or set(spec) - KEYS:
+            raise SceneError(f"{where}: allowed keys are {', '.join(sorted(KEYS))}")
+        if spec.get("kind") != KIND:
+            raise SceneError(f"{where}.kind: must be {KIND!r}, got {spec.get('kind')!r}")
+        command = spec.get("command")
+        if not (isinstance(command, list) and command and all(isinstance(c, str) and c
+                                                               and "\x00" not in c
+                                                               for c in command)):  # fmt: skip
+            raise SceneError(f"{where}.command: must be a non-empty list of non-empty strings")
+        timeout = spec.get("timeout_s", 3600.0)
+        if (isinstance(timeout, bool) or not isinstance(timeout, int | float)
+                or not math.isfinite(timeout) or not 0 < timeout <= MAX_TIMEOUT_S):  # fmt: skip
+            got = one_line(repr(timeout), 60)
+            raise SceneError(f"{where}.timeout_s: must be a finite number of seconds above 0 "
+                             f"and at most {MAX_TIMEOUT_S:g}, got {got}")  # fmt: skip
+        out[name] = type(f"LammpsExecutable_{name}", (LammpsExecutable,), {
+            "name": name, "command": tuple(command), "timeout_s": float(timeout),
+            "description": f"LAMMPS executable: {' '.join(command)}",
+        })  # fmt: skip
+    return out

@@ -1,0 +1,1 @@
+"""The LAMMPS input scripts of the lammps engines (package data)."""
