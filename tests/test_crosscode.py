@@ -1,6 +1,6 @@
 """The shipped cross-code campaign: every code on scenes every code expresses.
 
-The full campaign (60 cases, about 2 minutes on two cores) is in the README; here: that every
+The full campaign (60 cases, 20 minutes on two cores) is in the README; here: that every
 case is a scene each engine can express (none would be a failed row of a law it lacks), and
 that at one frequency, shortened, each external code meets its native twin to round-off.
 """

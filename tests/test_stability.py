@@ -95,7 +95,7 @@ def test_bench_runs_from_an_empty_folder(bench, scenes):
 
 
 def test_scene_files_are_all_read_and_valid(scenes):
-    folder = resources.files("beadcol") / "data" / "studies" / "stability"
+    folder = resources.files("beadcol.harness") / "data" / "studies" / "stability"
     shipped = sorted(p.name for p in folder.iterdir() if p.name.endswith(".toml"))
     assert len(shipped) == 21
     assert [Path(sc.source).name for sc in scenes] == shipped  # every file, in name order
