@@ -35,7 +35,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_hostile import refused
+from test_hostile import SHRINK, SMALL, refused
 from test_sweep import (
     REPO,
     beadcol,
@@ -49,13 +49,6 @@ from test_sweep import (
 
 from beadcol.harness.engines.registry import ENGINES_FILE
 
-SMALL = {
-    "column.n_beads": 5,
-    "column.length": 2.5,
-    "run.transient_periods": 1,
-    "run.periods": 2,
-    "run.steady": False,
-}
 # 6 cases of a few ms: 3 frequencies on native and the discrete linear response.
 FAST = campaign_text("fast", sets=SMALL, axes=[{"key": "drive.Omega", "values": [0.8, 1.6, 2.4]}],
                      engines=("native", "linear"))  # fmt: skip
@@ -403,8 +396,7 @@ def test_out_in_an_unwritable_place_is_refused_before_the_run(tmp_path, cli, whe
     if where == "fifo":
         os.mkfifo(out)
     start = time.monotonic()
-    settings = (f"--set={k}={str(v).lower()}" for k, v in SMALL.items())
-    code, stdout, err = cli("run", "paper", *settings, "--out", out)
+    code, stdout, err = cli("run", "paper", *SHRINK, "--out", out)
     assert code == 2, stdout + err
     assert stdout == "", "the simulation ran before the output was probed"
     assert err.splitlines() == [err.strip()]
