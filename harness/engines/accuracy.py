@@ -161,22 +161,27 @@ CANDIDATES = {("exact", False): 1.5, ("predictor", False): 1.5, ("predictor", Tr
 PROBE = 1 / 8  # the probe runs' length, of the scene's (``_scaled``)
 
 
-def cheapest(scene: Scene) -> tuple[tuple[str, bool], str]:
-    """Return the native scheme predicted to meet run.tolerance in the fewest steps, and why.
+def cheapest(scene: Scene) -> tuple[tuple[str, bool], str, dict]:
+    """Return the native scheme predicted to meet run.tolerance in the fewest steps, why, runs.
 
     Each candidate's step error is probed at an eighth of the stability bound on a run
     ``PROBE`` of the scene's long; the step that meets the tolerance follows from its order
-    (at most its plan's first step), its cost from the runs its plan takes.
+    (at most its plan's first step), its cost from the runs its plan takes. runs: the probe
+    runs by (motion, step), each run once, for ``plan(known=...)`` to reuse.
     """
     col, drv, tol = scene.column, scene.drive, scene.run.tolerance
     bound = stability_bound(col, drv)
     probe = _scaled(scene, PROBE)
     h = _even_step(drv.period, bound / 8, 8)  # 4 h within the bound
-    cost = {}
+    cost, done = {}, {}
     for (motion, extrapolate), runs in CANDIDATES.items():
         p = order(scene, motion)
         q = p + 1 if extrapolate else p
-        res = [_probe(probe, k * h, motion) for k in (1, 2, 4)[: 3 if extrapolate else 2]]
+        res = []
+        for k in (1, 2, 4)[: 3 if extrapolate else 2]:
+            if (motion, k * h) not in done:
+                done[motion, k * h] = _probe(probe, k * h, motion)
+            res.append(done[motion, k * h])
         if extrapolate:
             delta = _extrapolation_delta(tuple(res), p, q)
         else:
@@ -187,7 +192,7 @@ def cheapest(scene: Scene) -> tuple[tuple[str, bool], str]:
         cost[motion, extrapolate] = runs / step if math.isfinite(step) and step > 0 else math.inf
     best = min(cost, key=cost.get)
     why = ", ".join(f"{_label(c)} {v * _length(scene):.2g}" for c, v in cost.items())
-    return best, f"the cheapest native scheme for run.tolerance (predicted steps: {why})"
+    return best, f"the cheapest native scheme for run.tolerance (predicted steps: {why})", done
 
 
 def _label(candidate: tuple[str, bool]) -> str:
@@ -236,7 +241,8 @@ def steadiness(scene: Scene) -> float:
     return run.tolerance if run.tolerance is not None else STEADY
 
 
-def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = False) -> Plan:
+def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = False,
+         known: dict | None = None) -> Plan:  # fmt: skip
     """Settle a scene's step and run length and estimate their errors with its twin.
 
     Without ``run.tolerance``: the scene's step (given or automatic), twin runs at dt and
@@ -250,7 +256,8 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
     p = order(scene, motion)
     q = p + 1 if extrapolate else p  # the value's order
     bound = stability_bound(col, drv)
-    runs: dict[tuple[float, float], Result] = {}
+    # the twin's runs by (step, length); known: runs of ``cheapest`` by (motion, step)
+    runs = {(step, PROBE): r for (m, step), r in (known or {}).items() if m == motion}
 
     def at(step: float, s: float) -> Result:
         if (step, s) not in runs:

@@ -45,12 +45,12 @@ class NativeEngine(Engine):
         and under ``run.tolerance`` the runs that choose dt.
         """
         row = self.row(scene)
-        plan, motion, extrapolate, chosen = None, self.motion, self.extrapolate, ""
+        plan, motion, extrapolate, chosen, probes = None, self.motion, self.extrapolate, "", {}
         if scene.run.response and scene.run.tolerance is not None and self.reference:
-            (motion, extrapolate), chosen = accuracy.cheapest(scene)
+            (motion, extrapolate), chosen, probes = accuracy.cheapest(scene)
             row["scheme"] = SCHEMES[motion, extrapolate]
         if scene.run.response:
-            plan = accuracy.plan(scene, motion, progress, extrapolate)
+            plan = accuracy.plan(scene, motion, progress, extrapolate, known=probes)
             res = plan.twin
         else:
             res = simulate(scene.column, scene.drive, scene.run, progress, self.motion)
