@@ -13,8 +13,8 @@ import sys
 from pathlib import Path
 
 from beadcol.harness.campaigns.sweep import SweepStopped
+from beadcol.harness.output import OutputError, probe_folder
 from beadcol.harness.scene import SceneError
-from beadcol.harness.tables import OutputError, probe_folder
 
 EXIT_OK, EXIT_CHECK, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -67,7 +67,7 @@ def cmd_run(args) -> int:
     """Run one scene on the engines named; write the rows (and trajectories)."""
     from beadcol.harness import engines
     from beadcol.harness.engines import rows_frame
-    from beadcol.harness.tables import probe_file, write_table, write_trajectory
+    from beadcol.harness.output import probe_file, write_table, write_trajectory
 
     for name in args.engine:
         engines.get(name)
@@ -119,12 +119,12 @@ def _expressing(scene) -> list[str]:
 
 def _compare(scene, out: Path, names: list[str]) -> int:
     from beadcol.harness.engines import rows_frame
+    from beadcol.harness.output import write_table, write_trajectory
     from beadcol.harness.report.agreement import agreement
     from beadcol.harness.report.figures import scene_response_figure
     from beadcol.harness.report.verdict import line as verdict_line
     from beadcol.harness.report.verdict import worst
     from beadcol.harness.report.verdict_figures import matrix_figure, trajectory_figure
-    from beadcol.harness.tables import write_table, write_trajectory
 
     rows, trajectories = _run_engines(scene, names, out)
     write_table(out / "results.csv", rows_frame(rows))
@@ -199,8 +199,8 @@ def cmd_regress(args) -> int:
         reference_of,
     )
     from beadcol.harness.campaigns.sweep import check_workers, sweep
+    from beadcol.harness.output import write_table
     from beadcol.harness.shipped import locate
-    from beadcol.harness.tables import write_table
 
     check_workers(args.workers)
     campaign = _load_campaign(args.campaign)

@@ -238,7 +238,7 @@ def _bits(x: float) -> bytes:
 
 
 def test_csv_floats_read_back_bit_for_bit(tmp_path):
-    from beadcol.harness.tables import write_table
+    from beadcol.harness.output import write_table
 
     frame = pd.DataFrame({"x": AWKWARD + [float("nan")], "label": ["a"] * (len(AWKWARD) + 1)})
     path = tmp_path / "t.csv"
@@ -258,7 +258,7 @@ def test_csv_numbers_of_numpy_columns_are_plain(tmp_path):
     """Columns of numpy floats are written as numbers, never as ``np.float64(...)``."""
     import numpy as np
 
-    from beadcol.harness.tables import write_table
+    from beadcol.harness.output import write_table
 
     path = tmp_path / "t.csv"
     write_table(path, pd.DataFrame({"x": np.array([1e-6, 2.5]), "n": [1, 2]}))

@@ -421,7 +421,7 @@ def test_disk_full_mid_sweep_names_the_folder(tmp_path):
     if not mounted:
         from unittest import mock
 
-        from beadcol.harness import tables
+        from beadcol.harness import output as tables
 
         full = os.open("/dev/full", os.O_WRONLY)
         target = tmp_path / "out" / "cases" / "k.json"

@@ -443,7 +443,7 @@ def test_a_fresh_process_does_not_count_loading_the_kernels():
 
 def test_trajectory_file_reads_back_bit_for_bit(tmp_path):
     """The trajectory CSV holds every sample exactly, with t_s = n dt, header first."""
-    from beadcol.harness.tables import write_trajectory
+    from beadcol.harness.output import write_trajectory
 
     column, drive = scene(3, "bead", "clipped", 0.5, 0.0)
     res = simulate(column, drive, Run(transient_periods=1.0, periods=2.0, trajectory=True))

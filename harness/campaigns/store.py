@@ -29,8 +29,8 @@ from pathlib import Path
 from beadcol.harness import engines
 from beadcol.harness.campaigns.campaign import Campaign, CaseSpec
 from beadcol.harness.engines.base import check_row, package_versions
+from beadcol.harness.output import atomic_write_text
 from beadcol.harness.scene import SceneError
-from beadcol.harness.tables import atomic_write_text
 
 LOCK_NAME = ".beadcol.lock"
 # Files and folders a campaign folder may hold besides its cases.

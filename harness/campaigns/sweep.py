@@ -30,8 +30,8 @@ from beadcol.harness.campaigns.campaign import Campaign, CaseSpec
 from beadcol.harness.campaigns.store import FolderLock, Store
 from beadcol.harness.engines.external import GRACE_S, ExternalCode
 from beadcol.harness.engines.registry import ENGINES_FILE
+from beadcol.harness.output import atomic_write_text, probe_folder, write_table
 from beadcol.harness.scene import SceneError
-from beadcol.harness.tables import atomic_write_text, probe_folder, write_table
 from beadcol.reference_solver.progress import bars_allowed
 
 PR_SET_PDEATHSIG = 1

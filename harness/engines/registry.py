@@ -22,8 +22,8 @@ BUILTIN = {
     "lammps": "beadcol.harness.engines.lammps:LammpsEngine",
     "kratos": "beadcol.harness.engines.kratos:KratosEngine",
     "liggghts": "beadcol.harness.engines.liggghts:LiggghtsEngine",
-    "linear": "beadcol.harness.engines.linear:LinearEngine",
-    "bessel": "beadcol.harness.engines.bessel:BesselEngine",
+    "linear": "beadcol.harness.engines.references:LinearEngine",
+    "bessel": "beadcol.harness.engines.references:BesselEngine",
     "yade": "beadcol.harness.engines.yade:YadeEngine",
 }
 _registered: dict[str, type[Engine]] = {}

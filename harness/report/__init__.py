@@ -28,6 +28,7 @@ from pathlib import Path
 
 from beadcol.harness.campaigns.campaign import verdict_gating
 from beadcol.harness.engines.tolerance import RELATIONS
+from beadcol.harness.output import probe_folder, write_table
 from beadcol.harness.report import verdict
 from beadcol.harness.report.figures import agreement_figure, onset_figure, response_figure
 from beadcol.harness.report.page import write_page
@@ -39,7 +40,6 @@ from beadcol.harness.report.tables import (
     summary_table,
 )  # fmt: skip
 from beadcol.harness.report.verdict_figures import matrix_figure, phase_figure
-from beadcol.harness.tables import probe_folder, write_table
 
 __all__ = ["report"]
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from beadcol.harness.tables import atomic_write_text
+from beadcol.harness.output import atomic_write_text
 
 __all__ = ["write_page"]
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import pandas as pd
 
 from beadcol.harness.engines.tolerance import RELATIONS
-from beadcol.harness.tables import atomic_write_text
+from beadcol.harness.output import atomic_write_text
 
 SCHEMA = "beadcol-summary/1"
 WORST_KEYS = ("case", "Omega", "scaled_error", "phase_scaled_error", "relative_difference",

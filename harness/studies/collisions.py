@@ -21,10 +21,10 @@ from pathlib import Path
 
 import pandas as pd
 
+from beadcol.harness.output import write_table
 from beadcol.harness.report.plotting import engine_markers, pyplot, save
 from beadcol.harness.scene import contact_law
 from beadcol.harness.studies import files
-from beadcol.harness.tables import write_table
 from beadcol.reference_solver import collision
 from beadcol.reference_solver.params import Column
 

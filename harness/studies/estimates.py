@@ -32,10 +32,10 @@ from beadcol.harness.campaigns.campaign import load_campaign
 from beadcol.harness.campaigns.sweep import sweep
 from beadcol.harness.engines import run_engine, scene_from_dict
 from beadcol.harness.engines.tolerance import EPS
+from beadcol.harness.output import write_table
 from beadcol.harness.report.plotting import pyplot, save, verdict_title
 from beadcol.harness.scene import apply_setting
 from beadcol.harness.studies import files
-from beadcol.harness.tables import write_table
 from beadcol.reference_solver.solver import Run, simulate, time_step
 
 NAME = "estimates"

@@ -18,9 +18,9 @@ import numpy as np
 import pandas as pd
 
 from beadcol.harness.engines import option_sections, run_engine, scene_from_dict
+from beadcol.harness.output import write_table
 from beadcol.harness.scene import apply_setting
 from beadcol.harness.studies import files
-from beadcol.harness.tables import write_table
 from beadcol.reference_solver import linear, theory
 from beadcol.reference_solver.solver import time_step
 

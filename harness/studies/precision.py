@@ -18,9 +18,9 @@ import numpy as np
 import pandas as pd
 
 from beadcol.harness.engines import run_engine, scene_from_dict
+from beadcol.harness.output import write_table
 from beadcol.harness.scene import SceneError
 from beadcol.harness.studies import files
-from beadcol.harness.tables import write_table
 from beadcol.reference_solver import linear, theory
 
 TARGET = 1e-4  # relative error in R^-1 the cheapest setting must reach

@@ -25,9 +25,9 @@ import pandas as pd
 
 from beadcol.harness.engines import get, run_engine, scene_from_dict
 from beadcol.harness.engines.tolerance import TOLERANCES, relation
+from beadcol.harness.output import write_table
 from beadcol.harness.scene import Scene, SceneError, read_toml
 from beadcol.harness.studies import files
-from beadcol.harness.tables import write_table
 from beadcol.reference_solver import linear
 from beadcol.reference_solver.solver import (
     STEP_FRACTION,

@@ -36,9 +36,9 @@ import numpy as np
 import pandas as pd
 
 from beadcol.harness.engines import Engine, get, names, run_engine, scene_from_dict
+from beadcol.harness.output import write_table
 from beadcol.harness.scene import SceneError
 from beadcol.harness.studies import files
-from beadcol.harness.tables import write_table
 from beadcol.reference_solver.progress import bars_allowed
 
 SOURCE = "studies/workprecision.toml"

@@ -20,7 +20,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from beadcol.harness.engines.inputs import number
+from beadcol.harness.engines.template import number
 from beadcol.harness.scene import Scene
 from beadcol.reference_solver.solver import schedule
 

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
-from beadcol.harness.engines.inputs import fill, number
 from beadcol.harness.engines.lammps import check_lammps, new_instance, recorded
 from beadcol.harness.engines.lammps.deck import TEMPLATES, coefficients, law_words
+from beadcol.harness.engines.template import fill, number
 from beadcol.reference_solver.collision import Impact, elastic_contact_time
 from beadcol.reference_solver.params import Column
 

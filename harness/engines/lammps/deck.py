@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from beadcol.harness.engines.inputs import fill, number
+from beadcol.harness.engines.template import fill, number
 from beadcol.harness.scene import Scene
 from beadcol.reference_solver.solver import schedule
 

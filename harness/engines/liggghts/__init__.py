@@ -45,9 +45,9 @@ from beadcol.harness.engines.external import (
     resolve,
     run_code,
 )
-from beadcol.harness.engines.inputs import fill, number
 from beadcol.harness.engines.lammps import LammpsEngine
 from beadcol.harness.engines.lammps.deck import SAFE_PATH, coefficients
+from beadcol.harness.engines.template import fill, number
 from beadcol.harness.scene import Scene
 from beadcol.reference_solver.params import Column, ContactLaw
 from beadcol.reference_solver.solver import schedule

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from beadcol.harness.engines.inputs import fill, number
+from beadcol.harness.engines.template import fill, number
 from beadcol.harness.scene import Scene
 from beadcol.reference_solver.params import Column
 from beadcol.reference_solver.solver import schedule

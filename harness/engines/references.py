@@ -1,4 +1,12 @@
-"""The linear engine: the exact discrete linear response of the finite column."""
+"""The reference engines, evaluated at the drive frequency instead of integrated.
+
+``linear``: the exact discrete linear response of the finite column.
+
+``bessel``: viscoelastic (or undamped) Hertz by the Bessel solution of Poeschel and Schwager;
+Hooke with a constant dashpot (or undamped) by the trigonometric solution of the uniform
+column; any other law by the continuum equation solved numerically
+(``theory.numerical_reciprocal_response``).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +17,7 @@ import numpy as np
 
 from beadcol.harness.engines.base import Engine, Outcome, Row
 from beadcol.harness.scene import Scene
-from beadcol.reference_solver import linear
+from beadcol.reference_solver import linear, theory
 
 
 def linear_criterion(row: Row) -> Row:
@@ -49,3 +57,16 @@ class LinearEngine(ResponseEngine):
         omega = np.array([scene.drive.omega])
         h = linear.top_response(scene.column, scene.drive.kind, omega)[0]
         return 1.0 / abs(h), float(np.angle(h))
+
+
+class BesselEngine(ResponseEngine):
+    """The continuum limit of the linear column: R^-1(Omega)."""
+
+    name = "bessel"
+    description = "continuum theory at Omega (Bessel, trigonometric, or solved numerically)"
+    model = "continuum"
+
+    def response(self, scene: Scene) -> tuple[float, float]:
+        """Return |R^-1| and -arg R^-1 of the continuum at the scene's Omega (and b)."""
+        rinv = complex(theory.continuum_reciprocal_response(scene.column, scene.Omega))
+        return abs(rinv), -float(np.angle(rinv))
