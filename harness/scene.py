@@ -366,7 +366,7 @@ def scene_from_dict(data: dict, source: str = "<scene>",
             run.fail("tolerance", f"must be a relative error below 1, got {tolerance!r}")
         if dt is not None:
             run.fail("tolerance", 'chooses the step: give dt = "auto" with it')
-    steady = None  # automatic: run.tolerance, else engines.accuracy.STEADY
+    steady = None  # automatic: run.tolerance, else reference_solver.accuracy.STEADY
     if run.table.get("steady") is False:
         steady = math.inf  # off: measured after the scene's transient, whatever it is
     elif "steady" in run.table:

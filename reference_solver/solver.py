@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
-from . import kernels
+from . import driver, kernels
 from .linear import eigenfrequencies, highest_eigenfrequency
 from .params import Column, Drive
-from .progress import bars_allowed
 from .response import WINDOWS, new_accumulator, summarize
 
 HERTZ_TIME = 2.8682657  # t_c = HERTZ_TIME (m_eff^2 / (R_eff E_eff^2 v))^(1/5)
@@ -19,6 +20,8 @@ STEP_FRACTION = 0.1  # automatic dt as a fraction of the stability bound
 STEPS_PER_CONTACT = 100  # automatic dt at most t_c / 100 at the largest impact speed
 PHASE_PER_STEP = 0.02  # automatic dt: omega dt at most this for the slowest mode and the drive
 CHECK_EVERY = 16  # steps between health checks of the state
+# a progress bar's factory: called with the steps to come, returns what has update(steps), close()
+Progress = Callable[[int], Any] | None
 CHUNK_BEAD_STEPS = 20_000_000  # work per kernel call (progress and interrupt granularity)
 
 
@@ -27,9 +30,9 @@ CHUNK_BEAD_STEPS = 20_000_000  # work per kernel call (progress and interrupt gr
 # "secant", "euler", "ahead" are other codes' (LIGGGHTS, Yade, KRATOS: symplectic Euler from
 # rest, v_{1/2} = dt a_0); "predictor" is velocity Verlet with the velocities in the damping
 # predicted to the force's time, second order for damped scenes.
-SCHEMES = {"exact": (kernels.EXACT, False, False), "secant": (kernels.SECANT, False, False),
-           "euler": (kernels.EULER, False, False), "ahead": (kernels.AHEAD, True, False),
-           "predictor": (kernels.EXACT, False, True)}  # fmt: skip
+SCHEMES = {"exact": (driver.EXACT, False, False), "secant": (driver.SECANT, False, False),
+           "euler": (driver.EULER, False, False), "ahead": (driver.AHEAD, True, False),
+           "predictor": (driver.EXACT, False, True)}  # fmt: skip
 
 
 class UnstableStep(ValueError):
@@ -42,7 +45,7 @@ class Run:
 
     transient_periods: drive periods discarded first; periods: drive periods measured;
     dt: time step (s) or None for the automatic one; tolerance: the relative error of R^-1 the
-    step is chosen for (``engines.accuracy``; dt None), or None; steady: the relative change
+    step is chosen for (``accuracy``; dt None), or None; steady: the relative change
     of R^-1 with the transient doubled the run must reach before it is measured (None: the
     tolerance, else ``accuracy.STEADY``; inf: no test, the scene's transient); window: "hann"
     or "rectangular"; response, separation, trajectory: what to measure (trajectory: z(t) of
@@ -194,7 +197,7 @@ class ColumnState:
                                        law.elastic, law.damping_exponent,
                                        column.clip_attractive)  # fmt: skip
         self.t_ramp = drive.ramp_periods * drive.period
-        u0, _, _, _ = kernels.drive_at(0.0, drive.amplitude, drive.omega, drive.phase, self.t_ramp)
+        u0, _, _, _ = driver.drive_at(0.0, drive.amplitude, drive.omega, drive.phase, self.t_ramp)
         self.u = np.full(n + 1, u0)
         self.v = np.zeros(n + 1)
         self.a_prev = np.zeros(n + 1)  # accelerations of the last sweep (m/s^2), predictor
@@ -232,9 +235,12 @@ FAILURES = {
 }
 
 
-def simulate(column: Column, drive: Drive, run: Run, progress: bool = False,
+def simulate(column: Column, drive: Drive, run: Run, progress: Progress = None,
              motion: str = "exact") -> Result:  # fmt: skip
     """Integrate the column from its rest state and measure what ``run`` asks for.
+
+    progress: a progress bar's factory, called with the run's steps on long runs only (the
+    harness gives one; the solver draws nothing itself), or None.
 
     motion: "exact" (velocity Verlet in LAMMPS' order, the drive's position and velocity at
     t_n in the forces) or a scheme variant of another code (``SCHEMES``).
@@ -256,10 +262,8 @@ def simulate(column: Column, drive: Drive, run: Run, progress: bool = False,
     start += time.perf_counter() - loading
     chunk = max(1, CHUNK_BEAD_STEPS // (column.n_beads + 1))
     bar = None
-    if progress and (n_end + 1) * column.n_beads > 20 * CHUNK_BEAD_STEPS and bars_allowed():
-        from tqdm import tqdm
-
-        bar = tqdm(total=n_end + 1, unit="step", unit_scale=True, leave=False)
+    if progress is not None and (n_end + 1) * column.n_beads > 20 * CHUNK_BEAD_STEPS:
+        bar = progress(n_end + 1)
     result = Result(dt=dt, dt_bound=bound, steps=n_end)
     try:
         while state.step < n_end + 1:

@@ -227,7 +227,7 @@ def test_agreement_of_two_schemes_uses_their_estimates():
 def test_the_lengths_a_tolerance_run_tries():
     """Shortened: ramp, transient and window together, the window 4 periods at least (or
     the scene's if shorter); lengthened: the transient alone."""
-    from beadcol.harness.engines.accuracy import _scaled
+    from beadcol.reference_solver.accuracy import _scaled
 
     base = {**PAPER_30, "drive": {**PAPER_30["drive"], "ramp_periods": 16}}
     scene = _scene(base, transient_periods=40, periods=20)

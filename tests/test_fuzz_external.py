@@ -51,7 +51,7 @@ from test_faults import alive
 from test_fuzz import TIMED_OUT
 from test_fuzz import invoke as fuzz_invoke
 
-from beadcol.harness.engines import external
+from beadcol.harness.engines import process as external
 from beadcol.harness.engines.registry import ENGINES_FILE
 
 LIMIT = float(os.environ.get("BEADCOL_FUZZ_LIMIT", "20"))

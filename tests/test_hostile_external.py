@@ -179,7 +179,7 @@ def test_probe_killed_by_a_signal_is_retried_and_never_cached(tmp_path, monkeypa
     versions.json while the workers ran every case with 3.8.0 (a probe past its time limit
     likewise)."""
     from beadcol.harness.campaigns.store import versions
-    from beadcol.harness.engines import external
+    from beadcol.harness.engines import process as external
     from beadcol.harness.engines.liggghts import LiggghtsEngine, _probe
 
     monkeypatch.setattr(external, "PROBE_TIMEOUT_S", 1.0)

@@ -11,7 +11,7 @@ import beadcol.harness.engines.lammps as lammps_engine
 from beadcol.harness.engines import run_engine, scene_from_dict
 from beadcol.harness.engines.lammps import deck as decks
 from beadcol.harness.engines.lammps import timing
-from beadcol.reference_solver import kernels
+from beadcol.reference_solver import driver, kernels
 from beadcol.reference_solver.solver import schedule
 
 
@@ -225,7 +225,7 @@ RAMPS = [(0.0, 0.0, 3), (0.03, 0.0, 3), (0.03, 1.0, 2.5), (0.03, 0.0, 1e-4)]
 @pytest.mark.parametrize(("b", "phase", "ramp_periods"), RAMPS)
 def test_ramped_bead_drive_is_the_native_drive_then_follows(tmp_path, b, phase, ramp_periods):
     """A ramp shorter than the run: its formula up to the last step before t_ramp, the native
-    solver's drive (kernels.drive_at) to round-off; then the phase atom's, in a second run
+    solver's drive (driver.drive_at) to round-off; then the phase atom's, in a second run
     with no set-up between them (one would put the top bead 1.8e-6 A0 off), and LAMMPS =
     native over the whole run to 1e-9 A0 (measured 2e-10)."""
     sc = scene("bead", b=b, periods=(4, 4), ramp_periods=ramp_periods, phase=phase)
@@ -256,7 +256,7 @@ def test_ramped_bead_drive_is_the_native_drive_then_follows(tmp_path, b, phase, 
     finally:
         lmp.close()
     steps = np.arange(deck.steps + 1)
-    want = np.array([kernels.drive_at(k * dt, drv.amplitude, drv.omega, drv.phase, t_ramp)[:2]
+    want = np.array([driver.drive_at(k * dt, drv.amplitude, drv.omega, drv.phase, t_ramp)[:2]
                      for k in steps])  # fmt: skip
     # round-off: of the ramp's polynomial (measured 18 ulps of A; the native solver contracts
     # it to FMAs) and of the phase atom's turn; at phase 0 the atom's height is the bit's

@@ -14,9 +14,9 @@ import math
 import pytest
 
 from beadcol.harness.engines import run_engine, scene_from_dict
-from beadcol.harness.engines.accuracy import STEADY
 from beadcol.harness.report.agreement import agreement
 from beadcol.harness.scene import SceneError
+from beadcol.reference_solver.accuracy import STEADY
 
 GLASS = {  # crosscode's scene at one frequency
     "column": {"n_beads": 15, "radius": 1e-3, "density": 2500.0, "clip_attractive": True},

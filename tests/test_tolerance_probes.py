@@ -44,7 +44,7 @@ def test_an_unmet_tolerance_is_said_and_counted(tmp_path, capsys, monkeypatch):
 
     The step search stops at its first step here (``MAX_STEPS`` = 1), as it stops at its
     last one or where a smaller step no longer helps (round-off)."""
-    from beadcol.harness.engines import accuracy
+    from beadcol.reference_solver import accuracy
 
     monkeypatch.setattr(accuracy, "MAX_STEPS", 1)
     out = tmp_path / "r.csv"

@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 
 from beadcol.harness.engines import run_engine, scene_from_dict
-from beadcol.harness.engines.yade import SCHEME, YadeEngine, _probe
+from beadcol.harness.engines.schemes import EULER as SCHEME
+from beadcol.harness.engines.yade import YadeEngine, _probe
 from beadcol.harness.engines.yade.script import Script
 from beadcol.reference_solver.response import response_from_samples
 from beadcol.reference_solver.solver import schedule

@@ -17,6 +17,7 @@ import numpy as np
 
 from beadcol.harness import engines as registry
 from beadcol.harness.engines.tolerance import RELATIONS
+from beadcol.harness.progress import bars_allowed
 from beadcol.harness.scene import (
     ALTERNATIVES,
     SceneError,
@@ -25,7 +26,6 @@ from beadcol.harness.scene import (
     scene_from_dict,
 )
 from beadcol.harness.shipped import locate
-from beadcol.reference_solver.progress import bars_allowed
 
 KINDS = ("response", "onset")
 SECTIONS = {"campaign", "set", "axis", "only", "onset", "verdict"}

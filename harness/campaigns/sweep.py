@@ -28,11 +28,12 @@ from pathlib import Path
 from beadcol.harness import engines
 from beadcol.harness.campaigns.campaign import Campaign, CaseSpec
 from beadcol.harness.campaigns.store import FolderLock, Store
-from beadcol.harness.engines.external import GRACE_S, ExternalCode
+from beadcol.harness.engines.external import ExternalCode
+from beadcol.harness.engines.process import GRACE_S
 from beadcol.harness.engines.registry import ENGINES_FILE
 from beadcol.harness.output import atomic_write_text, probe_folder, write_table
+from beadcol.harness.progress import bars_allowed
 from beadcol.harness.scene import SceneError
-from beadcol.reference_solver.progress import bars_allowed
 
 PR_SET_PDEATHSIG = 1
 MAX_WORKER_DEATHS = 3  # executors started anew when a worker process dies, per sweep

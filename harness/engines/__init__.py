@@ -23,8 +23,8 @@ from beadcol.harness.engines.registry import (
     recorded,
     register,
 )
+from beadcol.harness.progress import bars_allowed
 from beadcol.harness.scene import Scene
-from beadcol.reference_solver.progress import bars_allowed
 
 __all__ = [
     "COLUMNS", "MODELS", "Engine", "Outcome", "Row", "base_row", "get", "load_scene", "names",

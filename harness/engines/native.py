@@ -8,10 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
-from beadcol.harness.engines import accuracy
+from beadcol.harness.engines import schemes
 from beadcol.harness.engines.base import Engine, Outcome
+from beadcol.harness.engines.twin import error_columns
+from beadcol.harness.progress import step_bar
 from beadcol.harness.scene import Scene
-from beadcol.reference_solver import kernels
+from beadcol.reference_solver import accuracy, kernels
+from beadcol.reference_solver.collision import collide
 from beadcol.reference_solver.response import new_accumulator
 from beadcol.reference_solver.solver import CHUNK_BEAD_STEPS, ColumnState, schedule, simulate
 
@@ -26,10 +29,20 @@ class NativeEngine(Engine):
 
     name = "native"
     description = "beadcol's numba solver of the discrete column"
-    scheme = "velocity-verlet-lammps"
+    scheme = schemes.VERLET
     motion = "exact"  # the scheme variant (``solver.SCHEMES``)
     extrapolate = False  # report Richardson's extrapolation of dt and 2 dt (``accuracy``)
     reference = True  # under run.tolerance: the cheapest native scheme (``accuracy.cheapest``)
+
+    @staticmethod
+    def time_run(scene: Scene, workdir: Path | None = None) -> dict:
+        """Time the kernels' sweeps of one run (the speed study): ``time_run`` below."""
+        return time_run(scene, workdir)
+
+    @staticmethod
+    def impact(column, setup: str, speed: float, workdir=None, steps_per_contact=400.0):
+        """Run one impact on the kernels (``collision.collide``; no files: workdir unused)."""
+        return collide(column, setup, speed, steps_per_contact)
 
     @classmethod
     def version(cls) -> str:
@@ -44,23 +57,23 @@ class NativeEngine(Engine):
         A measured response carries its error estimate (``accuracy``): the run at 2 dt too,
         and under ``run.tolerance`` the runs that choose dt.
         """
-        row = self.row(scene)
+        row, bar = self.row(scene), step_bar if progress else None
         plan, motion, extrapolate, chosen, probes = None, self.motion, self.extrapolate, "", {}
         if scene.run.response and scene.run.tolerance is not None and self.reference:
             (motion, extrapolate), chosen, probes = accuracy.cheapest(scene)
             row["scheme"] = SCHEMES[motion, extrapolate]
         if scene.run.response:
-            plan = accuracy.plan(scene, motion, progress, extrapolate, known=probes)
+            plan = accuracy.plan(scene, motion, bar, extrapolate, known=probes)
             res = plan.twin
         else:
-            res = simulate(scene.column, scene.drive, scene.run, progress, self.motion)
+            res = simulate(scene.column, scene.drive, scene.run, bar, self.motion)
         row.update({key: getattr(res, key) for key in MEASURED})
         row["engine_version"] = self.version()
         if plan is not None and res.status == "ok":
             row["wall_time_s"] = plan.seconds
             if plan.value is not None:
                 row["reciprocal_response"], row["response_phase"] = plan.value
-            accuracy.error_columns(row, plan)
+            error_columns(row, plan)
             if chosen:
                 row["error_method"] = f"{chosen}; {row['error_method']}"
         return Outcome(row, res.trajectory)
@@ -75,7 +88,7 @@ class NativeSecant(NativeEngine):
 
     name = "native-secant"
     description = "native, the driver's velocity the secant of its positions (LIGGGHTS' wall)"
-    scheme = "velocity-verlet-lammps+secant-drive"
+    scheme = schemes.SECANT
     motion = "secant"
     reference = False
 
@@ -89,7 +102,7 @@ class NativeEuler(NativeEngine):
 
     name = "native-euler"
     description = "native, the driver advanced by forward Euler (Yade's harmonic motion)"
-    scheme = "velocity-verlet-lammps+euler-drive"
+    scheme = schemes.EULER
     motion = "euler"
     reference = False
 
@@ -103,7 +116,7 @@ class NativeAhead(NativeEngine):
 
     name = "native-ahead"
     description = "native, symplectic Euler with the driver at t + dt (KRATOS' rigid face)"
-    scheme = "symplectic-euler+wall-ahead"
+    scheme = schemes.AHEAD
     motion = "ahead"
     reference = False
 
@@ -117,7 +130,7 @@ class NativePredictor(NativeEngine):
 
     name = "native-predictor"
     description = "native, second order with damping: damping velocities predicted to t_n"
-    scheme = "velocity-verlet+predictor"
+    scheme = schemes.PREDICTOR
     motion = "predictor"
     reference = False
 
@@ -132,15 +145,12 @@ class NativeRichardson(NativePredictor):
 
     name = "native-richardson"
     description = "native-predictor extrapolated to dt -> 0 from dt and 2 dt (Richardson)"
-    scheme = "velocity-verlet+predictor+richardson"
+    scheme = schemes.RICHARDSON
     extrapolate = True
 
 
-# The native twin of each scheme a time-domain engine runs: scheme -> ``solver.SCHEMES`` name
-# (the error estimate of an external code's row comes from its twin, ``accuracy.plan``).
+# the native engines, each the twin of its scheme (``schemes.SCHEMES``)
 NATIVE = (NativeEngine, NativeSecant, NativeEuler, NativeAhead, NativePredictor)
-TWINS = {cls.scheme: cls.motion for cls in NATIVE}
-TWIN_ENGINES = {cls.scheme: cls.name for cls in NATIVE}
 SCHEMES = {(cls.motion, cls.extrapolate): cls.scheme for cls in (*NATIVE, NativeRichardson)}
 
 # the schedule of a scene, computed once: short runs are repeated many times

@@ -22,18 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from beadcol.harness.engines import schemes
 from beadcol.harness.engines.base import Row
-from beadcol.harness.engines.external import (
-    ExternalCode,
-    TransientProbe,
-    ask,
-    failure,
-    probe_cache,
-    read_record,
-    run_code,
-    time_loop,
-)
+from beadcol.harness.engines.external import ExternalCode, read_record, time_loop
 from beadcol.harness.engines.kratos.inputs import Inputs, check, kratos_material, write_inputs
+from beadcol.harness.engines.process import TransientProbe, ask, failure, probe_cache, run_code
 from beadcol.harness.scene import Scene
 
 __all__ = ["KratosEngine", "kratos_material", "write_inputs"]
@@ -71,11 +64,16 @@ class KratosEngine(ExternalCode):
 
     name = "kratos"
     description = "KRATOS Multiphysics DEM application, in a subprocess"
-    scheme = "symplectic-euler+wall-ahead"
+    scheme = schemes.AHEAD
     label = "KRATOS"
     columns = ("kratos_version", "kratos_e_pair", "kratos_e_wall", "kratos_run_s",
                "engine_command")  # fmt: skip
     loop_column = "kratos_run_s"
+
+    @staticmethod
+    def time_run(scene: Scene, workdir: Path, **options) -> dict:
+        """Time one run of the scene (the speed study): ``time_run`` below."""
+        return time_run(scene, workdir, **options)
 
     @classmethod
     def probe(cls) -> tuple[str, str]:

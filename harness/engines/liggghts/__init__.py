@@ -35,18 +35,17 @@ from pathlib import Path
 
 import numpy as np
 
-from beadcol.harness.engines.external import (
-    ExternalCode,
+from beadcol.harness.engines import schemes
+from beadcol.harness.engines.external import ExternalCode, read_numbers
+from beadcol.harness.engines.lammps.deck import SAFE_PATH, coefficients
+from beadcol.harness.engines.process import (
     TransientProbe,
     ask,
     failure,
     probe_cache,
-    read_numbers,
     resolve,
     run_code,
 )
-from beadcol.harness.engines.lammps import LammpsEngine
-from beadcol.harness.engines.lammps.deck import SAFE_PATH, coefficients
 from beadcol.harness.engines.template import fill, number
 from beadcol.harness.scene import Scene
 from beadcol.reference_solver.params import Column, ContactLaw
@@ -244,10 +243,15 @@ class LiggghtsEngine(ExternalCode):
 
     name = "liggghts"
     description = "LIGGGHTS-PUBLIC (executable liggghts)"
-    scheme = "velocity-verlet-lammps+secant-drive"
+    scheme = schemes.SECANT
     label = "LIGGGHTS"
     inputs_name = "deck"
     columns = ("liggghts_model", "engine_command")
+
+    @staticmethod
+    def time_run(scene: Scene, workdir: Path, **options) -> dict:
+        """Time one run of the scene (the speed study): ``time_run`` below."""
+        return time_run(scene, workdir, **options)
 
     @classmethod
     def probe(cls) -> tuple[str, str]:
@@ -257,7 +261,7 @@ class LiggghtsEngine(ExternalCode):
     @classmethod
     def scheme_of(cls, scene: Scene) -> str:
         """Return the mesh wall's secant scheme, or native's for a bead moved as in LAMMPS."""
-        return cls.scheme if scene.drive.kind == "wall" else LammpsEngine.scheme
+        return cls.scheme if scene.drive.kind == "wall" else schemes.VERLET
 
     @classmethod
     def check(cls, scene: Scene) -> None:

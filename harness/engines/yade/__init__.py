@@ -24,24 +24,22 @@ from pathlib import Path
 
 import numpy as np
 
+from beadcol.harness.engines import schemes
 from beadcol.harness.engines.base import Row
-from beadcol.harness.engines.external import (
-    ExternalCode,
+from beadcol.harness.engines.external import ExternalCode, read_record, time_loop
+from beadcol.harness.engines.process import (
     TransientProbe,
     ask,
     failure,
     probe_cache,
-    read_record,
     resolve,
     run_code,
-    time_loop,
 )
 from beadcol.harness.engines.yade.script import LAWS, Script, render, yade_coefficients
 from beadcol.harness.scene import Scene
 
 __all__ = ["LAWS", "YadeEngine", "render", "yade_coefficients"]
 EXECUTABLE = "yade"
-SCHEME = "velocity-verlet-lammps+euler-drive"
 
 
 @probe_cache
@@ -72,11 +70,16 @@ class YadeEngine(ExternalCode):
 
     name = "yade"
     description = "Yade DEM (executable yade): Hertz-Mindlin or ViscEl laws, a harmonic driver"
-    scheme = SCHEME
+    scheme = schemes.EULER
     label = "Yade"
     inputs_name = "script"
     columns = ("yade_version", "yade_law", "yade_run_s", "engine_command")
     loop_column = "yade_run_s"
+
+    @staticmethod
+    def time_run(scene: Scene, workdir: Path, **options) -> dict:
+        """Time one run of the scene (the speed study): ``time_run`` below."""
+        return time_run(scene, workdir, **options)
 
     @classmethod
     def probe(cls) -> tuple[str, str]:

@@ -32,3 +32,10 @@ def stderr_is_terminal() -> bool:
         return sys.stderr is not None and sys.stderr.isatty()
     except (AttributeError, ValueError):  # replaced by an object without isatty, or closed
         return False
+
+
+def step_bar(total: int):
+    """Return a bar over a run's steps (tqdm), for ``reference_solver.solver.simulate``."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="step", unit_scale=True, leave=False)

@@ -1,7 +1,7 @@
 """How accurate a time-domain row is, the step that makes it so, and the length that is steady.
 
 Every time-domain row carries, from the native twin of its scheme (the same truncation
-error to round-off, ``native.TWINS``):
+error to round-off), filled in by the harness (``harness.engines.twin``):
 
 - ``error_step`` = ``error_estimate``: the relative error of R^-1 against dt -> 0 on the
   row's own run, Richardson's SAFETY |R(dt) - R(2 dt)| / ((2^p - 1) R(dt)), p the scheme's
@@ -40,17 +40,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
+from typing import NamedTuple, Protocol, TypeVar
 
-from beadcol.harness.engines.tolerance import EPS, ROUNDOFF_SAFETY, roundoff
-from beadcol.harness.scene import Scene
-from beadcol.reference_solver.solver import (
-    Result,
-    UnstableStep,
-    simulate,
-    stability_bound,
-    time_step,
-)
+from .params import Column, Drive
+from .solver import Progress, Result, Run, UnstableStep, simulate, stability_bound, time_step
 
 SAFETY = 1.5  # the reported step error over Richardson's asymptotic estimate
 START_FRACTION = 0.4  # a tolerance run's first step, of the stability bound (2 dt at 0.8)
@@ -64,14 +57,24 @@ SCALES = (1 / 8, 1 / 4, 1 / 2, 1, 2, 4, 8)
 MAX_TRANSIENT = SCALES[-1]  # the longest transient, of the scene's
 MIN_WINDOW = 4  # periods: the shortest window of a shortened run
 STEADY = 1e-4  # R^-1's relative change with the transient doubled, at most (no tolerance)
-COLUMNS = ("tolerance", "error_estimate", "error_step", "error_window", "error_method",
-           "error_phase", "error_transient")  # fmt: skip
+EPS = 2.0**-52  # the spacing of doubles at 1
+
+
+class Setup(Protocol):
+    """What a run needs: a column, its drive and the run (a harness scene is one)."""
+
+    column: Column
+    drive: Drive
+    run: Run
+
+
+Scene = TypeVar("Scene", bound=Setup)  # any dataclass with column, drive and run
 
 
 class Plan(NamedTuple):
     """A scene's run settings and the native twin's runs that estimate its error."""
 
-    scene: Scene  # with run.dt set and the length measured (``_scaled``)
+    scene: Setup  # with run.dt set and the length measured (``_scaled``)
     twin: Result  # the twin at scene.run.dt: a native row's own result
     delta: float  # the step's signed relative error of R^-1 (``_step_delta``)
     method: str
@@ -206,7 +209,7 @@ def _length(scene: Scene) -> float:
     return (run.transient_periods + run.periods) * scene.drive.period
 
 
-def _probe(scene: Scene, step: float, motion: str, progress: bool = False) -> Result:
+def _probe(scene: Scene, step: float, motion: str, progress: Progress = None) -> Result:
     """Run a scene's twin at a given step (no tolerance); an unstable step is a failed run."""
     run = dataclasses.replace(scene.run, dt=step, tolerance=None)
     try:
@@ -241,7 +244,7 @@ def steadiness(scene: Scene) -> float:
     return run.tolerance if run.tolerance is not None else STEADY
 
 
-def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = False,
+def plan(scene: Scene, motion: str, progress: Progress = None, extrapolate: bool = False,
          known: dict | None = None) -> Plan:  # fmt: skip
     """Settle a scene's step and run length and estimate their errors with its twin.
 
@@ -384,36 +387,3 @@ def plan(scene: Scene, motion: str, progress: bool = False, extrapolate: bool = 
     extrapolated = _extrapolated(fine, coarse_run, p)
     seconds = fine.wall_time_s + coarse_run.wall_time_s
     return Plan(fixed, fine, delta, what, extrapolated, seconds, **parts)
-
-
-def error_columns(row: dict, plan: Plan) -> None:
-    """Fill a measured row's error columns (and an unsteady row's status) from its plan.
-
-    ``error_step`` = ``error_estimate`` = SAFETY |step delta|, at least the round-off of the
-    row's heights, eps H / A_N (``tolerance.roundoff`` without its safety); ``error_phase``
-    (rad) the phase's by the same rule;
-    ``error_transient`` = SAFETY |R^-1's change to the run twice as long|;
-    ``error_window`` the half-window spread over R^-1 (reported: the gate of the
-    references reads it). A row whose length did not get steady has status ``unsteady``.
-    """
-    r, spread = row.get("reciprocal_response"), row.get("response_spread")
-    floor = roundoff(row, row)[0] / ROUNDOFF_SAFETY  # eps H / A_N: what doubles carry
-    step = max(SAFETY * abs(plan.delta), floor)
-    tol = plan.scene.run.tolerance
-    row["tolerance"] = tol if tol else math.nan
-    row["error_step"] = row["error_estimate"] = step
-    row["error_window"] = abs(spread / r) if r and math.isfinite(r) else math.nan
-    row["error_phase"] = max(SAFETY * abs(plan.phase), floor)
-    transient = SAFETY * abs(plan.steady)
-    row["error_transient"] = transient
-    row["error_method"] = f"{plan.method}; {plan.length}"
-    run = plan.scene.run
-    row["transient_periods"], row["periods"] = run.transient_periods, run.periods
-    row["ramp_periods"] = plan.scene.drive.ramp_periods
-    if plan.unsteady:
-        row["status"] = "unsteady"
-        row["message"] = (f"not steady after {run.transient_periods:g} transient periods "
-                          f"(the longest tried): error_transient {transient:.2g} > "
-                          f"{plan.target:g}")  # fmt: skip
-    elif tol and not step <= tol:
-        row["message"] = f"run.tolerance = {tol:g} not met: error_estimate {step:.2g}"
