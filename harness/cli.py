@@ -340,8 +340,43 @@ def cmd_bench(args) -> int:
     return EXIT_OK
 
 
+def _program_lines(cls, shown: list[str]) -> list[str]:
+    """Lines of ``beadcol info`` on the programs an engine runs (none for in-process engines).
+
+    An engine whose class runs an external command (``commands``, its programs resolved by
+    ``shutil.which``; the configured words in ``command`` when it has them, an engines file's
+    engine): the command as configured (unless ``shown``, its ``info`` lines, has it), then
+    each program (the first word, and every later word that resolved: an MPI launcher's
+    program) with its absolute path, or ``not found``.
+    """
+    import shlex
+    import shutil
+
+    commands = getattr(cls, "commands", None)
+    try:
+        resolved = [str(word) for word in commands()] if callable(commands) else []
+    except Exception as err:  # noqa: BLE001 - one engine's trouble, the others listed
+        return [f"command: cannot be resolved: {err}"]
+    if not resolved:
+        return []
+    given = [str(word) for word in getattr(cls, "command", None) or ()]
+    if len(given) != len(resolved):  # a built-in: its programs are looked up by name
+        given = [os.path.basename(w) if os.path.isabs(w) and shutil.which(os.path.basename(w))
+                 == w else w for w in resolved]  # fmt: skip
+    programs = [0] + [i for i in range(1, len(given)) if resolved[i] != given[i]]
+    out = [] if any(s.startswith("command:") for s in shown) else [f"command: {shlex.join(given)}"]
+    for i in programs:
+        found = os.path.isabs(resolved[i]) and os.access(resolved[i], os.X_OK)
+        out.append(f"path of {given[i]}: {resolved[i] if found else 'not found'}")
+    return out
+
+
 def cmd_info(args) -> int:
-    """Print each engine: its version, or why it cannot run here, and what it adds."""
+    """Print each engine: its version, or why it cannot run here, and what it adds.
+
+    Engines that run an external command also print it as configured and the absolute path
+    of each of its programs (``shutil.which``), or ``not found``.
+    """
     from beadcol.harness import engines
 
     missing = 0
@@ -355,13 +390,17 @@ def cmd_info(args) -> int:
             continue
         if why:
             say(f"{name:>8}: unavailable: {why}")
+            shown = []
             if getattr(cls, "command_text", None) and cls.command_text():  # which one failed
-                say(f"{'':>10}runs: {cls.command_text()}")
+                shown = [f"runs: {cls.command_text()}"]
+            for line in shown + _program_lines(cls, shown):
+                say(f"{'':>10}{line}")
             missing += 1
             continue
         version = cls.version()
         say(f"{name:>8}: {cls.description}" + (f" ({version})" if version else ""))
-        for line in cls.info():
+        shown = list(cls.info())
+        for line in shown + _program_lines(cls, shown):
             say(f"{'':>10}{line}")
     return EXIT_CHECK if missing else EXIT_OK
 

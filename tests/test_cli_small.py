@@ -263,3 +263,31 @@ def test_csv_numbers_of_numpy_columns_are_plain(tmp_path):
     path = tmp_path / "t.csv"
     write_table(path, pd.DataFrame({"x": np.array([1e-6, 2.5]), "n": [1, 2]}))
     assert path.read_text() == "x,n\n1e-06,1\n2.5,2\n"
+
+
+# ------------------------------------------------------------------ info: programs' paths
+
+
+def test_info_prints_the_resolved_path_of_each_command(tmp_path):
+    """``beadcol info``: an engines-file command as configured, its program's absolute path
+    (``shutil.which``), and ``not found`` for a program that is not on PATH."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    program = bin_dir / "fake-lmp"
+    program.write_text("#!/bin/sh\nexit 0\n")  # on PATH, but not LAMMPS: unavailable
+    program.chmod(0o755)
+    engines = tmp_path / "engines.toml"
+    engines.write_text('[engine.mine]\nkind = "lammps-executable"\ncommand = ["fake-lmp"]\n\n'
+                       '[engine.gone]\nkind = "lammps-executable"\n'
+                       'command = ["beadcol-no-such-program"]\n')  # fmt: skip
+    env = {**os.environ, "PATH": f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}"}
+    done = beadcol_cmd("--engines", engines, "info", env=env)
+    assert done.returncode == 1, done.stderr  # both engines are unavailable
+    lines = [line.strip() for line in done.stdout.splitlines()]
+    assert "command: fake-lmp" in lines
+    found = [line for line in lines if line.startswith("path of fake-lmp: ")]
+    assert len(found) == 1, done.stdout
+    path = Path(found[0].removeprefix("path of fake-lmp: "))
+    assert path.is_absolute()
+    assert path.samefile(program)
+    assert "path of beadcol-no-such-program: not found" in lines
