@@ -1,9 +1,16 @@
-"""Scene factories and TOML writing shared by the tests."""
+"""Scene factories and TOML writing shared by the tests, and the ``code`` marker.
+
+``@pytest.mark.code("yade")`` (or ``pytestmark = pytest.mark.code(...)``): the test needs that
+code; without it the test is skipped here with the command that installs it, and fails in CI
+(``CI`` set), which requires every code.
+"""
 
 import datetime
 import json
 import math
+import os
 import re
+import shutil
 
 import pytest
 
@@ -120,3 +127,58 @@ def cli(monkeypatch, capsys):
         return code, out, err
 
     return call
+
+
+def _executable(name: str):
+    return lambda: "" if shutil.which(name) else f"no {name} on the PATH"
+
+
+def _kratos() -> str:
+    from beadcol.harness.engines.kratos import KratosEngine
+
+    return KratosEngine.unavailable()
+
+
+def _browser() -> str:
+    if shutil.which("chromium") is None:
+        return "no chromium on the PATH"
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "Playwright not installed"
+    return ""
+
+
+# code -> (why it is missing, '' when present; how to install it)
+CODES = {
+    "lmp": (_executable("lmp"), "apt-get install --no-install-recommends lammps"),
+    "mpirun": (_executable("mpirun"), "apt-get install openmpi-bin"),
+    "liggghts": (_executable("liggghts"), "apt-get install --no-install-recommends liggghts"),
+    "yade": (_executable("yade"), "apt-get install --no-install-recommends yade"),
+    "kratos": (_kratos, "pip install KratosMultiphysics KratosDEMApplication"),
+    "chromium": (_browser, "apt-get install chromium; pip install -e '.[test]'"),
+}
+_missing: dict[str, str] = {}
+
+
+def missing(code: str) -> str:
+    """Why a code is missing ('' when it is present), asked once per session."""
+    if code not in _missing:
+        why, how = CODES[code]
+        reason = why()
+        _missing[code] = f"{reason} ({how})" if reason else ""
+    return _missing[code]
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "code(name): needs that code (skipped here, fails in CI)")
+
+
+def pytest_runtest_setup(item):
+    for mark in item.iter_markers("code"):
+        for code in mark.args:
+            why = missing(code)
+            if why and os.environ.get("CI"):
+                pytest.fail(f"CI requires {code}: {why}")
+            if why:
+                pytest.skip(why)

@@ -8,9 +8,9 @@ that at one frequency, shortened, each external code meets its native twin to ro
 from __future__ import annotations
 
 import dataclasses
-import os
 
 import pytest
+from conftest import CODES
 
 from beadcol.harness.campaigns.campaign import load_campaign
 from beadcol.harness.engines import get, run_engine, scene_from_dict
@@ -28,10 +28,9 @@ def test_every_engine_expresses_every_case():
         assert get(case.engine).lacks(scene) == "", (case.label, case.engine)
 
 
-@pytest.mark.parametrize("code", TWINS)
+@pytest.mark.parametrize("code", [pytest.param(c, marks=pytest.mark.code(c)) if c in CODES
+                                  else c for c in TWINS])  # fmt: skip
 def test_each_code_meets_its_twin_on_a_case(tmp_path, code):
-    if get(code).unavailable() and not os.environ.get("CI"):  # CI requires every code
-        pytest.skip(get(code).unavailable())
     case = next(c for c in CAMPAIGN.cases if c.engine == code)
     scene = scene_from_dict(case.scene, "crosscode")
     scene = dataclasses.replace(scene, run=dataclasses.replace(scene.run, transient_periods=2,

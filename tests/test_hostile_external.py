@@ -447,8 +447,7 @@ def test_garbage_heights_are_a_failed_row_with_the_reason(tmp_path, cli):
 LMP = shutil.which("lmp", path="/usr/bin")
 
 
-@pytest.mark.skipif(LMP is None and not os.environ.get("CI"), reason="no /usr/bin/lmp "
-                    "(apt-get install --no-install-recommends lammps)")  # fmt: skip
+@pytest.mark.code("lmp")
 def test_a_fake_lammps_scaling_its_heights_fails_the_verdict(tmp_path):
     """A wrapper that runs the real lmp, then rewrites the recorded heights times 0.7, gave
     an ``ok`` row: compare's verdict must FAIL it against its round-off twin native."""

@@ -11,7 +11,6 @@ without KRATOS these tests are skipped with the reason; in CI (CI set) KRATOS is
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import replace
 
 import numpy as np
@@ -24,10 +23,7 @@ from beadcol.harness.engines.external import measure_heights
 from beadcol.harness.engines.kratos import KratosEngine, inputs
 from beadcol.reference_solver.solver import schedule
 
-WHY = KratosEngine.unavailable()
-if WHY and not os.environ.get("CI"):
-    pytest.skip(f"KRATOS unavailable: {WHY} (pip install KratosMultiphysics "
-                "KratosDEMApplication)", allow_module_level=True)  # fmt: skip
+pytestmark = pytest.mark.code("kratos")
 
 TWIN_A0 = 1e-9  # trajectory, units of A0 (measured: 2e-12, the round-off of the heights)
 TWIN_R = 1e-9  # R^-1, relative (measured: below 1e-12)

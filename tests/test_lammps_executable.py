@@ -8,7 +8,6 @@ installed by ``.ci/run`` and required.
 
 from __future__ import annotations
 
-import os
 import shutil
 
 import numpy as np
@@ -16,9 +15,7 @@ import pytest
 from test_sweep import beadcol
 
 LMP = shutil.which("lmp")
-if LMP is None and not os.environ.get("CI"):
-    pytest.skip("no LAMMPS executable lmp (apt-get install --no-install-recommends lammps)",
-                allow_module_level=True)  # fmt: skip
+pytestmark = pytest.mark.code("lmp")
 
 SHRINK = ["--set=column.n_beads=10", "--set=column.length=5.0", "--set=run.steady=false",
           "--set=run.transient_periods=2", "--set=run.periods=4"]  # fmt: skip
@@ -124,8 +121,7 @@ def test_a_bad_engines_file_is_one_line(tmp_path):
     assert "engine.x.command" in done.stderr
 
 
-@pytest.mark.skipif(shutil.which("mpirun") is None and not os.environ.get("CI"),
-                    reason="no mpirun (apt-get install openmpi-bin)")  # fmt: skip
+@pytest.mark.code("mpirun")
 def test_two_mpi_ranks_give_the_serial_result(tmp_path):
     """``mpirun -np 2 lmp`` decomposes the column 1 x 1 x 2 and gives the serial value."""
     path = tmp_path / "engines.toml"

@@ -9,8 +9,6 @@ bead's trajectory; a 1 % change of a coefficient must fail it. On a machine with
 from __future__ import annotations
 
 import dataclasses
-import os
-import shutil
 
 import numpy as np
 import pytest
@@ -19,9 +17,7 @@ from test_laws_lammps import scene
 from beadcol.harness.engines import run_engine
 from beadcol.harness.engines.liggghts import LiggghtsEngine
 
-if shutil.which("liggghts") is None and not os.environ.get("CI"):
-    pytest.skip("no LIGGGHTS executable liggghts (apt-get install --no-install-recommends "
-                "liggghts)", allow_module_level=True)  # fmt: skip
+pytestmark = pytest.mark.code("liggghts")
 
 EXPRESSED = [("hertz", d) for d in ("none", "viscoelastic", "tsuji", "restitution")] + [
     ("hooke", d) for d in ("none", "velocity", "mass_velocity", "tsuji", "restitution")

@@ -35,27 +35,11 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--
 WIDTH, HEIGHT = 1280, 900
 REPO = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
-
-
-def _missing() -> str | None:
-    if CHROMIUM is None:
-        return "chromium not installed: apt-get install chromium"
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        return "Playwright not installed: pip install -e '.[test]' (playwright)"
-    return None
-
-
-MISSING = _missing()
-if MISSING and not os.environ.get("CI"):
-    pytest.skip(MISSING, allow_module_level=True)
+pytestmark = pytest.mark.code("chromium")
 
 
 @pytest.fixture(scope="module")
 def browser():
-    if MISSING:
-        pytest.fail(f"CI: {MISSING}")
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:

@@ -11,8 +11,6 @@ these tests are skipped; in CI (CI set) ``yade`` is required.
 
 from __future__ import annotations
 
-import os
-import shutil
 from dataclasses import replace
 
 import numpy as np
@@ -25,9 +23,7 @@ from beadcol.harness.engines.yade.script import Script
 from beadcol.reference_solver.response import response_from_samples
 from beadcol.reference_solver.solver import schedule
 
-if shutil.which("yade") is None and not os.environ.get("CI"):
-    pytest.skip("no Yade executable yade (apt-get install --no-install-recommends yade)",
-                allow_module_level=True)  # fmt: skip
+pytestmark = pytest.mark.code("yade")
 
 RTOL_R, ATOL_Z = 1e-9, 1e-6  # twin goals: R^-1 relative, trajectory in units of A0
 HERTZ = {"law": "hertz", "young": 1e7, "poisson": 0.3}
