@@ -10,11 +10,29 @@ trap 'rm -rf "$work"' EXIT
 "$work/venv/bin/python" -m pip install --quiet --upgrade pip
 "$work/venv/bin/python" -m pip wheel --quiet --no-deps --wheel-dir "$work/dist" "$root"
 wheel=$(ls "$work"/dist/beadcol-*.whl)
-"$work/venv/bin/python" -m pip install --quiet "$wheel[kratos]"
 mkdir "$work/empty"
 cd "$work/empty"
 bin="$work/venv/bin"
+# The base install first: no MPI, no LAMMPS executable, no Dask in the environment's bin/ (they
+# would shadow the user's own lmp and mpirun); the native solver and the references run, and
+# the in-process LAMMPS engine says it is not installed.
+"$work/venv/bin/python" -m pip install --quiet "$wheel"
+for program in lmp mpirun mpiexec dask; do
+    if [ -e "$bin/$program" ]; then
+        echo "the base install put $program into the environment's bin/" >&2
+        exit 1
+    fi
+done
 set -x
+"$bin/beadcol" info >info_base.txt || true  # exit 1: an engine is unavailable here
+cat info_base.txt
+grep -q '^ *lammps: .*unavailable' info_base.txt
+"$bin/beadcol" run paper --engine native --engine linear --set column.n_beads=10 \
+    --set column.length=5.0 --set run.transient_periods=2 --set run.periods=4 \
+    --set run.steady=false --out base.csv
+grep -q '^[0-9a-f]*,native,ok,' base.csv
+# then the extras of the LAMMPS module (with MPICH) and KRATOS
+"$work/venv/bin/python" -m pip install --quiet "$wheel[mpi,kratos]"
 "$bin/beadcol" info
 "$bin/beadcol" list
 "$bin/beadcol" run paper --engine native --engine linear --engine lammps \
