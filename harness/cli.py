@@ -12,6 +12,7 @@ import os
 import sys
 from pathlib import Path
 
+from beadcol.harness import studies
 from beadcol.harness.campaigns.sweep import SweepStopped
 from beadcol.harness.output import OutputError, probe_folder
 from beadcol.harness.scene import SceneError
@@ -281,14 +282,8 @@ def cmd_report(args) -> int:
     return EXIT_CHECK if summary["verdict"] == "fail" else EXIT_OK
 
 
-STUDIES = ("precision", "stability", "speed", "collisions", "laws", "workprecision", "estimates")
-# Wall time (s) of each study on 2 cores, (full, --quick), what `beadcol bench` says before it
-# starts: the README's figures (precision, stability, workprecision, estimates in full;
-# stability, workprecision quick), the others timed as `beadcol bench [--quick] --only NAME`
-# on 2 shared cores (load 3 to 6; start-up and warm numba caches included).
-STUDY_SECONDS = {"precision": (540, 13), "stability": (420, 8), "speed": (500, 40),
-                 "collisions": (12, 9), "laws": (10, 8), "workprecision": (75, 40),
-                 "estimates": (480, 260)}  # fmt: skip
+STUDIES = studies.STUDIES  # name -> Study, in the order `beadcol bench` runs them
+STUDY_SECONDS = {name: study.seconds for name, study in STUDIES.items()}  # (full, --quick)
 
 
 def cmd_bench(args) -> int:
@@ -306,36 +301,9 @@ def cmd_bench(args) -> int:
             about(full), f"--quick: {about(quick)}")  # fmt: skip
         say(f"running {len(STUDIES)} studies{' (--quick)' if args.quick else ''}: "
             f"{', '.join(STUDIES)}; {this} on 2 cores ({other}); --only NAME runs one")  # fmt: skip
-    for study in args.only or STUDIES:
-        say(f"--- {study} ---")
-        if study == "precision":
-            from beadcol.harness.studies.precision import run_precision
-
-            run_precision(out, quick=args.quick)
-        elif study == "stability":
-            from beadcol.harness.studies.stability import run_suite
-
-            run_suite(out, quick=args.quick)
-        elif study == "speed":
-            from beadcol.harness.studies.speed import run_speed
-
-            run_speed(out, quick=args.quick)
-        elif study == "collisions":
-            from beadcol.harness.studies.collisions import run_collisions
-
-            run_collisions(out, quick=args.quick)
-        elif study == "workprecision":
-            from beadcol.harness.studies.workprecision import run_workprecision
-
-            run_workprecision(out, quick=args.quick)
-        elif study == "estimates":
-            from beadcol.harness.studies.estimates import run_estimates
-
-            run_estimates(out, quick=args.quick)
-        else:
-            from beadcol.harness.studies.laws import run_laws
-
-            run_laws(out, quick=args.quick)
+    for name in args.only or STUDIES:
+        say(f"--- {name} ---")
+        studies.run_study(name, out, quick=args.quick)
     say(f"wrote the studies into {out}")
     return EXIT_OK
 
@@ -510,7 +478,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run one command; every failure ends as one line on standard error and an exit code."""
-    from beadcol.reference_solver.progress import ENV, stderr_is_terminal
+    from beadcol.harness.progress import ENV, stderr_is_terminal
 
     args = build_parser().parse_args(argv)
     if args.no_progress:  # one decision, inherited by the worker processes

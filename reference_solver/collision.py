@@ -51,13 +51,11 @@ def elastic_contact_time(column: Column, setup: str, speed: float) -> float:
     return impact_time(column.contact_law.elastic, k, m_eff, speed)
 
 
-def collide(column: Column, setup: str, speed: float, workdir=None,
-            steps_per_contact: float = 400) -> Impact:  # fmt: skip
+def collide(column: Column, setup: str, speed: float, steps_per_contact: float = 400) -> Impact:
     """Run one impact at speed (m/s) on the native kernels; column: 1 bead (wall) or 2.
 
     The step is the undamped contact time over steps_per_contact (a float: the collision
     study's refinement places the contact's end within a step, ``law_restitution``).
-    workdir is not used (the engines' impact functions share one signature).
     """
     return _impact(column, setup, speed, steps_per_contact)[0]
 

@@ -30,14 +30,18 @@ import pandas as pd
 import pytest
 from scipy.integrate import solve_ivp
 
-from beadcol.harness.studies import files
-from beadcol.harness.studies.collisions import law_column, run_collisions
+from beadcol.harness.studies import STUDIES
+from beadcol.harness.studies.impacts import law_column
 from beadcol.reference_solver import collision
 
 
 @pytest.fixture(scope="module")
 def table(tmp_path_factory) -> pd.DataFrame:
-    frame = run_collisions(tmp_path_factory.mktemp("collisions"), quick=True)
+    frame = (
+        STUDIES["collisions"]
+        .run(tmp_path_factory.mktemp("collisions"), quick=True)
+        .tables["collisions"]
+    )
     assert set(frame.status) == {"ok"}, frame.message.unique()
     return frame
 
@@ -127,7 +131,7 @@ def dop853_restitution(column, setup: str, speed: float) -> float:
 @pytest.fixture(scope="module")
 def dop853(table) -> pd.DataFrame:
     """The native rows of the table with DOP853's e of the same law, setup and speed."""
-    settings = files.read("collisions")
+    settings = STUDIES["collisions"].settings()
     native = table[table.engine == "native"].copy()
     values = []
     for r in native.itertuples():
@@ -194,7 +198,7 @@ def test_the_pade_form_against_dop853(dop853):
 
 def test_richardson_with_the_observed_order_stops_short():
     """Restitution Hertz: dt and dt^1.25 of opposite signs; the observed order misleads."""
-    settings = files.read("collisions")
+    settings = STUDIES["collisions"].settings()
     column = law_column(settings, settings["law"]["restitution"], "wall", False, "test")
     law_e = collision.law_restitution(column, "wall", 0.1, (400, 800, 1600, 3200, 6400), 3)
     h = [1.0 / n for n in law_e.steps]

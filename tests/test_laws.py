@@ -122,9 +122,9 @@ def test_hooke_discrete_response_converges_to_the_trigonometric_continuum(cd):
 def test_the_law_table(tmp_path):
     """``beadcol bench --only laws --quick``: every law on LAMMPS to round-off, native to the
     linear response once extrapolated, the continuum approached as 1/N where it exists."""
-    from beadcol.harness.studies.laws import run_laws
+    from beadcol.harness.studies import STUDIES
 
-    table = run_laws(tmp_path, quick=True)
+    table = STUDIES["laws"].run(tmp_path, quick=True).tables["laws"]
     assert len(table) == 11  # every law of data/studies/laws.toml, on the bead drive
     for variant in ("", "clipped_"):
         assert (table[f"lammps_{variant}status"] == "ok").all()

@@ -2,12 +2,13 @@
 
 import pytest
 
-from beadcol.harness.studies.precision import TARGET, finite_n, run_precision
+from beadcol.harness.studies import STUDIES
+from beadcol.harness.studies.precision import TARGET, finite_n
 
 
 @pytest.fixture(scope="module")
 def tables(tmp_path_factory):
-    return run_precision(tmp_path_factory.mktemp("precision"), quick=True)
+    return STUDIES["precision"].run(tmp_path_factory.mktemp("precision"), quick=True).tables
 
 
 def test_velocity_verlet_is_second_order_undamped_on_both_engines(tables):
@@ -74,7 +75,7 @@ def test_window_error_falls_with_the_window(tables):
 
 
 def test_finite_n_orders():
-    frame = finite_n()
+    frame = finite_n(STUDIES["precision"].settings())
     last = frame.groupby("convention").order.last()
     assert last["paper"] == pytest.approx(1.0, abs=0.1)
     assert last["surface"] == pytest.approx(5 / 3, abs=0.15)

@@ -13,7 +13,14 @@ import pytest
 import beadcol.harness.engines.lammps as lammps_engine
 from beadcol.harness import engines
 from beadcol.harness.engines.lammps import timing
-from beadcol.harness.studies import speed
+from beadcol.harness.studies import STUDIES
+from beadcol.harness.studies.speed import setup as speed
+from beadcol.harness.studies.speed.timing import measure, timed
+
+
+def study() -> speed.SpeedStudy:
+    """The speed study of its shipped settings."""
+    return speed.load_study(STUDIES["speed"].settings())
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +30,7 @@ def quick(tmp_path_factory):
     except lammps_engine.LammpsUnavailable as err:
         pytest.skip(str(err))
     out = tmp_path_factory.mktemp("speed")
-    return out, speed.run_speed(out, quick=True, progress=False)
+    return out, STUDIES["speed"].run(out, quick=True, progress=False).tables
 
 
 def test_files_exist(quick):
@@ -46,7 +53,7 @@ def test_speed_table(quick):
         "modify_fraction", "other_fraction",
     ]  # fmt: skip
     assert not set(required) - set(df.columns)
-    assert sorted(set(df["n_beads"])) == speed.load_study().sizes(quick=True)
+    assert sorted(set(df["n_beads"])) == study().sizes(quick=True)
     assert set(df["damping"]) == {"none", "viscoelastic"}
     timings = [c for c in df.columns if c.endswith(("_seconds", "_ns_per_bead_step"))]
     timings += ["ratio_lammps_over_native", "dt", "steps"]
@@ -119,18 +126,20 @@ Neighbor list builds = 0
 
 
 def test_study_data_names_the_engines():
-    """The study's engines, their roles and their timing functions come from its data file."""
-    study = speed.load_study()
+    """The study's engines and their roles come from its data file, their timing functions from
+    the engines (``Engine.time_run``)."""
+    study = speed.load_study(STUDIES["speed"].settings())
     assert study.reference == "native"
     assert study.externals == ("lammps", "liggghts")
     assert not engines.get(study.reference).external
-    assert study.functions["lammps"] is timing.time_run
+    assert study.timers["lammps"] is lammps_engine.LammpsEngine.time_run  # the engine's own
+    assert set(study.timers) == {"native", "lammps", "liggghts", "yade", "kratos"}
     assert {v.name for v in study.variants_of("lammps", every_size=True)} == {"norecord", "classic"}
     assert {v.name for v in study.variants_of("lammps")} == {"norecord", "classic", "nodrive"}
 
 
 def test_paper_scene_scaled_to_n_beads():
-    study = speed.load_study()
+    study = speed.load_study(STUDIES["speed"].settings())
     scene = speed.speed_scene(study, 1000, "viscoelastic", 100)
     paper = speed.speed_scene(study, 100, "viscoelastic", 100)
     assert scene.column.n_beads == 1000
@@ -142,15 +151,15 @@ def test_paper_scene_scaled_to_n_beads():
 
 
 def test_an_engine_without_a_timing_function_is_timed_through_run_engine(tmp_path):
-    study = speed.load_study()
-    generic = replace(study, functions={})
+    study = speed.load_study(STUDIES["speed"].settings())
+    generic = replace(study, timers={})
     scene = speed.speed_scene(study, 10, "none", 200)
-    result = speed.timed(generic, "native", scene, tmp_path, quick=True)
+    result = timed(generic, "native", scene, tmp_path, quick=True)
     assert result["steps"] == 200
     assert result["seconds"] > 0
     assert math.isnan(result["z_top"])  # no trajectory recorded
     # the native timing function integrates the same steps
-    assert speed.measure(study, "native", scene, tmp_path)["steps"] == 200
+    assert measure(study, "native", scene, tmp_path)["steps"] == 200
 
 
 def test_codes_table_times_every_code_on_one_scene(quick):

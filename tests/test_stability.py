@@ -22,7 +22,9 @@ import beadcol.harness.engines.lammps as lammps_engine
 from beadcol.harness import engines
 from beadcol.harness.engines import run_engine, scene_from_dict
 from beadcol.harness.scene import SceneError
-from beadcol.harness.studies import stability
+from beadcol.harness.studies import STUDIES
+from beadcol.harness.studies.stability import judge, runner
+from beadcol.harness.studies.stability import scenes as stability
 from beadcol.reference_solver.solver import STEP_FRACTION
 
 STATUSES = {"ok", "failed", "refused", "skipped"}
@@ -62,7 +64,7 @@ def suite(bench):
 
 @pytest.fixture(scope="module")
 def scenes():
-    return stability.load_suite().scenes
+    return stability.load_suite(STUDIES["stability"].settings()).scenes
 
 
 @pytest.fixture(scope="module")
@@ -178,19 +180,17 @@ def test_estimate_is_first_order_richardson():
     coarse = {"reciprocal_response": 1.0, "response_spread": 1e-4, "separation_time": 0.5,
               "dt": 1e-3}  # fmt: skip
     fine = {"reciprocal_response": 1.0 + 1e-4, "response_spread": 0.0, "separation_time": 0.5}
-    est = stability.estimate("steady", coarse, fine, period=2.0)
+    est = judge.estimate("steady", coarse, fine, period=2.0)
     assert est["err_step"] == pytest.approx(2e-4)
     assert est["err_window"] == pytest.approx(1e-4)
     assert est["estimated_error"] == pytest.approx(3e-4)
-    assert stability.estimate("transient", coarse, fine, 2.0)["estimated_error"] == (
+    assert judge.estimate("transient", coarse, fine, 2.0)["estimated_error"] == (
         pytest.approx(2e-4)
     )
-    sep = stability.estimate("separation", coarse, fine, 2.0)
+    sep = judge.estimate("separation", coarse, fine, 2.0)
     assert sep["err_separation"] == pytest.approx(1e-3 / 2.0)  # detection resolution dt
     fine_apart = fine | {"separation_time": math.nan}  # only one of the runs separates
-    assert stability.estimate("separation", coarse, fine_apart, 2.0)["estimated_error"] == (
-        math.inf
-    )
+    assert judge.estimate("separation", coarse, fine_apart, 2.0)["estimated_error"] == (math.inf)
 
 
 # --- the table -------------------------------------------------------------------------------
@@ -217,9 +217,9 @@ def test_ok_rows_pass_their_accuracy_check(suite):
     ok = frame[frame.status == "ok"]
     assert len(ok) >= 10
     assert ok.passes.all()
-    assert (ok.estimated_error <= stability.TOLERANCE).all()
+    assert (ok.estimated_error <= judge.TOLERANCE).all()
     linear = ok[ok.linear_applies == True]  # noqa: E712 - NaN where there is no reference
-    assert (linear.reference_error <= stability.TOLERANCE).all()
+    assert (linear.reference_error <= judge.TOLERANCE).all()
     assert ok.verdict.str.startswith("passes its accuracy check").all()
     # nothing else says it passes
     assert not frame[frame.status != "ok"].verdict.str.startswith("passes").any()
@@ -307,7 +307,7 @@ def test_small_columns_pass_at_the_automatic_step(table):
         lmp = lammps_row(table, scene)
         assert lmp["dt"] == pytest.approx(r["dt_auto"], rel=1e-12)
         assert lmp["status"] == "ok"
-        assert lmp["native_difference"] < stability.ROUNDOFF
+        assert lmp["native_difference"] < judge.ROUNDOFF
 
 
 def test_clipping_changes_the_result_and_both_pass(table):
@@ -318,12 +318,12 @@ def test_clipping_changes_the_result_and_both_pass(table):
     # measured: 1.0701 and 0.99893, 7.1 % apart, 70 times the tolerance (the attractive
     # force holds the column together: the unclipped column moves as the linear one)
     difference = abs(clipped["reciprocal_response"] / unclipped["reciprocal_response"] - 1)
-    assert difference > 20 * stability.TOLERANCE
+    assert difference > 20 * judge.TOLERANCE
     assert unclipped["reciprocal_response"] == pytest.approx(unclipped["reference_value"], rel=1e-4)
     for scene in ("attractive forces, clipped", "attractive forces, unclipped"):
         lmp = lammps_row(table, scene)
         assert lmp["status"] == "ok"
-        assert lmp["native_difference"] < stability.ROUNDOFF
+        assert lmp["native_difference"] < judge.ROUNDOFF
 
 
 def test_vanishing_amplitude(table):
@@ -370,7 +370,7 @@ def test_resonance(table):
     assert math.isfinite(damped["reciprocal_response"])
     assert damped["reciprocal_response"] == pytest.approx(damped["reference_value"], rel=1e-3)
     for scene in ("resonance, undamped", "resonance, damped"):
-        assert lammps_row(table, scene)["native_difference"] < stability.ROUNDOFF
+        assert lammps_row(table, scene)["native_difference"] < judge.ROUNDOFF
 
 
 def test_strong_drive(table):
@@ -384,8 +384,8 @@ def test_strong_drive(table):
         assert r["dt_auto"] < 0.2 * r["dt_rest"]
         # the dt/2 rerun agrees on the first separation time (to its detection resolution
         # dt) and on the response over the first periods
-        assert r["err_separation"] <= stability.TOLERANCE
-        assert r["err_step"] <= stability.TOLERANCE
+        assert r["err_separation"] <= judge.TOLERANCE
+        assert r["err_step"] <= judge.TOLERANCE
         lmp = lammps_row(table, scene)
         assert lmp["status"] == "ok"
         assert lmp["separation_time"] == pytest.approx(r["separation_time"], abs=r["dt"])
@@ -429,14 +429,19 @@ def test_low_frequency(table):
 
 
 def _one_scene(name):
-    suite = stability.load_suite()
+    suite = stability.load_suite(STUDIES["stability"].settings())
     return replace(suite, scenes=[sc for sc in suite.scenes if sc.name == name])
 
 
+def _run(out, suite):
+    """Run these scenes of the suite in the quick mode: its table."""
+    return STUDIES["stability"].run(out, True, progress=False, suite=suite).tables["stability"]
+
+
 def test_without_lammps_the_lammps_rows_are_skipped(tmp_path, monkeypatch):
-    monkeypatch.setattr(stability, "unavailable", lambda engine, label: "no LAMMPS here")
+    monkeypatch.setattr(runner, "unavailable", lambda engine, label: "no LAMMPS here")
     one = _one_scene("two beads")
-    frame = stability.run_suite(tmp_path, True, False, one).set_index("engine")
+    frame = _run(tmp_path, one).set_index("engine")
     assert frame.loc["native", "status"] == "ok"
     assert frame.loc["lammps", "status"] == "skipped"
     assert frame.loc["lammps", "message"] == "skipped: no LAMMPS here"
@@ -446,10 +451,10 @@ def test_an_internal_error_is_a_failed_row(tmp_path, monkeypatch):
     def broken(*args):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(stability, "unavailable", lambda engine, label: "no LAMMPS here")
-    monkeypatch.setattr(stability, "checked_row", broken)
+    monkeypatch.setattr(runner, "unavailable", lambda engine, label: "no LAMMPS here")
+    monkeypatch.setattr(runner, "checked_row", broken)
     one = _one_scene("single bead")
-    frame = stability.run_suite(tmp_path, True, False, one).set_index("engine")
+    frame = _run(tmp_path, one).set_index("engine")
     assert frame.loc["native", "status"] == "failed"
     assert "internal error of the suite: RuntimeError: boom" in frame.loc["native", "message"]
     assert len(pd.read_csv(tmp_path / "stability.csv")) == 2

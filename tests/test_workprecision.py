@@ -30,11 +30,16 @@ from beadcol.harness.engines import Engine, get, register
 from beadcol.harness.engines import registry as engine_registry
 from beadcol.harness.engines.native import NativeEngine
 from beadcol.harness.scene import SceneError
-from beadcol.harness.studies import files
+from beadcol.harness.studies import STUDIES, files
 from beadcol.harness.studies import workprecision as wp
 
 CI = bool(os.environ.get("CI"))
 TWINS = {"lammps": "native", "liggghts": "native-secant"}
+
+
+def study() -> wp.Study:
+    """The study of its shipped settings."""
+    return wp.load_study(STUDIES["workprecision"].settings())
 
 
 class AbsentCode(Engine):
@@ -79,7 +84,8 @@ def quick(tmp_path_factory):
         mp.setattr(engine_registry, "_registered", dict(engine_registry._registered))
         register(PickyNative)
         engines = ["native", "native-secant", *codes, AbsentCode, "picky-native"]
-        frames = wp.run_workprecision(out, quick=True, engines=engines, progress=False)
+        done = STUDIES["workprecision"].run(out, quick=True, engines=engines, progress=False)
+    frames = done.tables
     return out, frames, codes
 
 
@@ -93,13 +99,13 @@ def test_files_and_columns(quick):
     assert list(df.columns) == wp.CSV_COLUMNS
     assert set(df.engine) == {"native", "native-secant", *codes}
     assert (df.status == "ok").all(), df.message.tolist()
-    factors = wp.load_study().factors["quick"]
+    factors = study().factors["quick"]
     assert sorted(df.factor.unique()) == sorted(factors)
     for engine, group in df.groupby("engine"):  # the same dt and steps for every engine
         assert np.allclose(group.sort_values("factor").dt, df[df.engine == "native"]
                            .sort_values("factor").dt, rtol=0, atol=0), engine  # fmt: skip
     # dt = period / M with M even: whole steps per half period (LAMMPS' wiggle)
-    scene = wp.scene_from_dict(wp.load_study().scene)
+    scene = wp.scene_from_dict(study().scene)
     per_half = scene.drive.period / 2 / df.dt
     assert np.allclose(per_half, np.round(per_half), rtol=0, atol=1e-9)
     text = (out / "workprecision_summary.md").read_text()
@@ -130,7 +136,7 @@ def test_first_order_in_the_damping(quick):
 
 
 def test_undamped_is_second_order():
-    study = wp.load_study()
+    study = wp.load_study(STUDIES["workprecision"].settings())
     data = files.with_settings(study.scene, {"contact.damping": "none"}, "test")
     del data["contact"]["restitution"]
     step, native = files.step_of(data), get("native")
@@ -164,7 +170,7 @@ def restitution_for(beta: float) -> float:
 @pytest.mark.parametrize("what", ["stiffness", "damping"])
 def test_a_one_percent_change_fails_the_twins(quick, what):
     _, frames, _ = quick
-    study = wp.load_study()
+    study = wp.load_study(STUDIES["workprecision"].settings())
     contact = study.scene["contact"]
     if what == "stiffness":
         change = {"contact.young": 1.01 * contact["young"]}
@@ -202,4 +208,4 @@ def test_richardson_recovers_a_known_limit():
 
 def test_unknown_engine_is_refused():
     with pytest.raises(SceneError, match="engines: no engine 'no-such-engine'"):
-        wp.left_out(["no-such-engine"], wp.load_study().scene)
+        wp.left_out(["no-such-engine"], study().scene)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+from collections.abc import Callable
 from functools import cache
 from importlib import metadata
 from pathlib import Path
@@ -99,6 +100,12 @@ class Engine:
       that uses another scheme (an engine option) says so in its row.
     - ``external``: a code outside beadcol (the reference of a regression baseline).
     - ``lacks(scene)``: what of a scene the engine cannot express (a law, a drive).
+
+    Optional capabilities, None when the engine has none (the studies ask for them):
+    ``time_run(scene, workdir, **options)`` times one run (the speed study: a dict of
+    ``seconds``, ``cpu_seconds``, ``steps``, ``dt`` (s), ``z_top`` (m)); ``impact(column,
+    setup, speed, workdir, steps_per_contact)`` runs one impact at speed (m/s) without
+    gravity, "wall" or "pair" (the collision study: a ``collision.Impact``).
     """
 
     name: ClassVar[str] = ""
@@ -109,6 +116,8 @@ class Engine:
     external: ClassVar[bool] = False
     options: ClassVar[OptionSection | None] = None
     columns: ClassVar[tuple[str, ...]] = ()
+    time_run: ClassVar[Callable[..., dict] | None] = None
+    impact: ClassVar[Callable[..., Any] | None] = None
 
     @classmethod
     def version(cls) -> str:

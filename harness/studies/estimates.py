@@ -1,10 +1,11 @@
 """Estimates study: how close each native scheme's error estimate is to its true error.
 
-``run_estimates(out_dir, quick)`` reads ``data/studies/estimates.toml``. Every scene runs
+``run(settings, out, quick)`` (``beadcol bench --only estimates``) takes the settings of
+``data/studies/estimates.toml``. Every scene runs
 on every scheme (native, native-predictor, native-richardson) at the automatic step and at
 each tolerance; each row's true error is measured against the converged value of its own
 run (``converged``). The figure campaigns are swept side by side for their wall time. It
-writes into ``out_dir``:
+writes into ``out``:
 
 - ``estimates.csv``: per row, the scene, scheme, tolerance, R^-1, dt (s), run time (s),
   error_estimate and error_transient (relative), the converged value and its uncertainty,
@@ -36,9 +37,20 @@ from beadcol.harness.output import write_table
 from beadcol.harness.report.plotting import pyplot, save, verdict_title
 from beadcol.harness.scene import apply_setting
 from beadcol.harness.studies import files
+from beadcol.harness.studies.study import Key, Outcome, positive
 from beadcol.reference_solver.solver import Run, simulate, time_step
 
 NAME = "estimates"
+CAMPAIGN = (Key("label", "string"), Key("campaign", "string"), Key("set", "table", {}))
+KEYS = (
+    Key("schemes", "list", item="string"), Key("tolerances", "list", item="number"),
+    Key("reference_factors", "list", item="number", check=positive),
+    Key("ratio_band", check=positive), Key("resolved", check=positive),
+    Key("scene", (Key("name", "string"), Key("base", "string"), Key("contact", "table", None),
+                  Key("set", "table", {})), each="item"),
+    Key("cost", (Key("workers", "integer"), Key("campaigns", CAMPAIGN, each="item"))),
+    Key("quick", (Key("scenes", "integer"), Key("every", "integer"))),
+)  # fmt: skip
 
 
 def scenes(spec: dict, quick: bool) -> list[tuple[str, dict]]:
@@ -47,7 +59,7 @@ def scenes(spec: dict, quick: bool) -> list[tuple[str, dict]]:
     for i, entry in enumerate(spec["scene"][: spec["quick"]["scenes"] if quick else None]):
         where = f"studies/{NAME}.toml: scene[{i}]"
         data = files.base_scene(entry["base"], where)
-        if "contact" in entry:
+        if entry.get("contact") is not None:
             data["contact"] = dict(entry["contact"])
         data = files.with_settings(data, files.settings(entry.get("set", {}), where), where)
         out.append((entry["name"], data))
@@ -170,19 +182,21 @@ def _value(scene: dict, key: str) -> str:
     return repr(scene.get(section, {}).get(name))
 
 
-def run_estimates(out_dir: str | Path, quick: bool = False) -> dict[str, pd.DataFrame]:
+def run(settings: dict, out: Path, quick: bool = False) -> Outcome:
     """Run the study; write estimates.csv, estimates_summary.csv, estimates_cost.csv, .png."""
-    spec = files.read(NAME)
-    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    frame = _rows(spec, quick, out)
-    summary = _summary(frame, spec["ratio_band"])
-    cost = _cost(spec, quick, out)
+    frame = _rows(settings, quick, out)
+    summary = _summary(frame, settings["ratio_band"])
+    cost = _cost(settings, quick, out)
     write_table(out / f"{NAME}.csv", frame)
     write_table(out / f"{NAME}_summary.csv", summary)
     write_table(out / f"{NAME}_cost.csv", cost)
-    figure(frame, spec["ratio_band"], out / f"{NAME}.png")
-    return {"estimates": frame, "summary": summary, "cost": cost}
+    figures = [figure(frame, settings["ratio_band"], out / f"{NAME}.png")]
+    passed = bool(len(summary)) and bool((summary.verdict == "PASS").all())
+    line = "; ".join(f"{r.engine} {r.verdict}" for r in summary.itertuples())
+    return Outcome({"estimates": frame, "summary": summary, "cost": cost}, figures,
+                   f"{NAME}: error estimates within [1, {settings['ratio_band']:g}] x the true "
+                   f"error: {line}", passed)  # fmt: skip
 
 
 def figure(frame: pd.DataFrame, band: float, path: Path) -> Path:

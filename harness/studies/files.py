@@ -8,8 +8,7 @@ working directory. Base scenes are shipped scenes, by name.
 from __future__ import annotations
 
 import copy
-import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
 
@@ -96,18 +95,6 @@ def reference_engine(classes: Mapping[str, type[Engine]], source: str) -> str:
                 "column in time"
             )
     return own[0]
-
-
-def hook(target, where: str) -> Callable:
-    """Return the function a data file names as "module:function" (SceneError if none)."""
-    module, _, name = str(target).partition(":")
-    try:
-        function = getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError, ValueError) as err:
-        raise SceneError(f"{where}: cannot load {target!r}: {err}") from None
-    if not callable(function):
-        raise SceneError(f"{where}: {target!r} is not a function")
-    return function
 
 
 def step_of(data: dict):

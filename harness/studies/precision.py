@@ -1,7 +1,8 @@
 """Work-precision study: error of R^-1 against run time, the three kinds of error kept apart.
 
-``run_precision(out_dir, quick)`` reads its scenes and engines from the package data
-``data/studies/precision.toml`` and writes into ``out_dir`` the CSV tables
+``run(settings, out, quick)`` (``beadcol bench --only precision``) takes its scenes and
+engines from the package data ``data/studies/precision.toml`` and writes into ``out`` the
+CSV tables
 ``precision_time_step``, ``precision_window``, ``precision_settings``, ``precision_cheapest``,
 ``precision_orders``, ``precision_finite_n`` and the figure ``precision.png``. Errors are
 relative on R^-1 (dimensionless), times in seconds, steps in seconds or as factors of the
@@ -19,8 +20,10 @@ import pandas as pd
 
 from beadcol.harness.engines import run_engine, scene_from_dict
 from beadcol.harness.output import write_table
+from beadcol.harness.report.plotting import pyplot, save
 from beadcol.harness.scene import SceneError
 from beadcol.harness.studies import files
+from beadcol.harness.studies.study import Key, Outcome, positive
 from beadcol.reference_solver import linear, theory
 
 TARGET = 1e-4  # relative error in R^-1 the cheapest setting must reach
@@ -31,26 +34,34 @@ PERIODS = (5, 10, 20, 40, 80)
 REFERENCE_PERIODS = 320
 WINDOWS = ("hann", "rectangular")
 SOURCE = "studies/precision.toml"
+KEYS = (
+    Key("engines", "list", item="string"), Key("schemes", "list", ["native"], item="string"),
+    Key("scene", (Key("name", "string"), Key("base", "string"), Key("set", "table", {})),
+        each="item"),
+    Key("quick", (Key("scenes", "integer"), Key("n_beads", "integer"),
+                  Key("max_transient_periods", check=positive),
+                  Key("max_ramp_periods", check=positive))),
+    Key("finite_n", (Key("base", "string"), Key("sizes", "list", item="integer"),
+                     Key("conventions", "list", item="string"))),
+)  # fmt: skip
 
 
-def study_engines() -> tuple[str, list[str]]:
-    """Return the study's engine of beadcol's own and the others (the data file's).
+def study_engines(data: dict) -> tuple[str, list[str]]:
+    """Return the study's engine of beadcol's own and the others (of the settings ``data``).
 
     The others: its external engines, then ``schemes``, other native schemes, which run as
     the external engines do (the finest steps, against their own converged step).
     """
-    data = files.read("precision")
     classes = files.engine_classes(data.get("engines"), SOURCE)
     own = files.reference_engine(classes, SOURCE)
-    schemes = list(files.engine_classes(data.get("schemes", ["native"]), SOURCE))
+    schemes = list(files.engine_classes(data["schemes"], SOURCE))
     return own, [e for e in classes if e != own] + [e for e in schemes if e != own]
 
 
-def reference_scenes(quick: bool) -> dict[str, dict]:
-    """Return the scene dicts of the study by name; quick: fewer scenes, beads, periods."""
-    data = files.read("precision")
+def reference_scenes(data: dict, quick: bool) -> dict[str, dict]:
+    """Return the scene dicts of the settings by name; quick: fewer scenes, beads, periods."""
     scenes = {}
-    for i, entry in enumerate(data.get("scene", [])):
+    for i, entry in enumerate(data["scene"]):
         where = f"{SOURCE}: scene {i + 1}"
         base = files.base_scene(entry.get("base"), where)
         settings = files.settings(entry.get("set", {}), f"{where}: set")
@@ -239,13 +250,13 @@ def observed_orders(steps: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def finite_n(sizes=None, conventions=None) -> pd.DataFrame:
+def finite_n(data: dict, sizes=None, conventions=None) -> pd.DataFrame:
     """Return the discrete linear R^-1 against Bessel as N grows, with the observed order.
 
     The column (length, kappa, b) and the drive frequency are those of the base scene of
-    ``[finite_n]`` in the data file; ``sizes`` and ``conventions`` default to the file's.
+    ``[finite_n]`` in the settings ``data``; ``sizes`` and ``conventions`` default to its.
     """
-    spec = files.read("precision")["finite_n"]
+    spec = data["finite_n"]
     base = files.base_scene(spec["base"], f"{SOURCE}: finite_n")
     sizes = spec["sizes"] if sizes is None else sizes
     conventions = spec["conventions"] if conventions is None else conventions
@@ -276,11 +287,7 @@ def finite_n(sizes=None, conventions=None) -> pd.DataFrame:
 
 def figure(steps: pd.DataFrame, windows: pd.DataFrame, path: Path) -> Path:
     """Log-log: error against seconds, one line per engine or window, points per dt."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     scenes = list(dict.fromkeys(steps.scene))
     fig, axes = plt.subplots(2, len(scenes), figsize=(4.2 * len(scenes), 7.5), squeeze=False)
     for col, scene in enumerate(scenes):
@@ -297,25 +304,21 @@ def figure(steps: pd.DataFrame, windows: pd.DataFrame, path: Path) -> Path:
             ax.set_xlabel("wall time (s)")
             ax.set_ylabel("relative error of R^-1 (dimensionless)")
             ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(plt, fig, path)
 
 
-def run_precision(out_dir: str | Path, quick: bool = False, external: bool = True) -> dict:
-    """Run the study; write precision_*.csv and precision.png into out_dir.
+def run(settings: dict, out: Path, quick: bool = False, external: bool = True) -> Outcome:
+    """Run the study; write precision_*.csv and precision.png into out.
 
     ``external``: also run the external engines (False: beadcol's own engine only).
     """
-    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    own, externals = study_engines()
+    own, externals = study_engines(settings)
     engines = (own, externals if external else [])
     periods = PERIODS[:2] if quick else PERIODS
     factors = STEP_FACTORS[1:] if quick else STEP_FACTORS
     steps, windows, grid, cheapest = [], [], [], []
-    for name, data in reference_scenes(quick).items():
+    for name, data in reference_scenes(settings, quick).items():
         s, w, g, c = scene_study(name, data, out / "runs", periods, factors, engines)
         steps += s
         windows += w
@@ -326,10 +329,15 @@ def run_precision(out_dir: str | Path, quick: bool = False, external: bool = Tru
         "precision_window": pd.DataFrame(windows),
         "precision_settings": pd.DataFrame(grid),
         "precision_cheapest": pd.DataFrame(cheapest),
-        "precision_finite_n": finite_n(),
+        "precision_finite_n": finite_n(settings),
     }
     tables["precision_orders"] = observed_orders(tables["precision_time_step"])
     for name, frame in tables.items():
         write_table(out / f"{name}.csv", frame)
-    figure(tables["precision_time_step"], tables["precision_window"], out / "precision.png")
-    return tables
+    figures = [figure(tables["precision_time_step"], tables["precision_window"],
+                      out / "precision.png")]  # fmt: skip
+    cheapest = tables["precision_cheapest"]
+    reached = int(cheapest["reached"].sum()) if "reached" in cheapest else 0
+    summary = (f"precision: the cheapest setting reaches {TARGET:g} on {reached} of "
+               f"{len(cheapest)} scenes")  # fmt: skip
+    return Outcome(tables, figures, summary, reached == len(cheapest))

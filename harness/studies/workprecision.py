@@ -1,9 +1,9 @@
 """Work and precision across codes: every engine's error of R^-1 against its run time.
 
-``run_workprecision(out_dir, quick)`` reads the study from the package data
-``data/studies/workprecision.toml`` (one scene, the engines, the step factors, the
-reference) and runs every engine on the scene at dt = factor x dt_auto through
-``beadcol.harness.engines.run_engine``. It writes into ``out_dir``:
+``run(settings, out, quick)`` (``beadcol bench --only workprecision``) takes the study from
+the package data ``data/studies/workprecision.toml`` (one scene, the engines, the step
+factors, the reference) and runs every engine on the scene at dt = factor x dt_auto through
+``beadcol.harness.engines.run_engine``. It writes into ``out``:
 
 - ``workprecision.csv``: one row per engine and dt (engine, scheme, factor, dt (s), steps,
   reciprocal_response, relative_error against the converged reference, wall_time_s,
@@ -22,10 +22,8 @@ cannot express the scene are left out, with the reason printed and in the summar
 
 from __future__ import annotations
 
-import argparse
 import copy
 import math
-import platform
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -37,20 +35,38 @@ import pandas as pd
 
 from beadcol.harness.engines import Engine, get, names, run_engine, scene_from_dict
 from beadcol.harness.output import write_table
+from beadcol.harness.progress import bars_allowed
 from beadcol.harness.scene import SceneError
 from beadcol.harness.studies import files
-from beadcol.reference_solver.progress import bars_allowed
+from beadcol.harness.studies.study import Key, Outcome, modes, positive
+from beadcol.harness.studies.workprecision_report import figure, summary_text
 
 SOURCE = "studies/workprecision.toml"
 NAME = "workprecision"
-FIRST_ORDER = 0.3  # an observed order within 1 +- this is called first order
 CSV_COLUMNS = ["engine", "scheme", "factor", "dt", "steps", "reciprocal_response",
                "relative_error", "signed_error", "wall_time_s", "status", "message"]  # fmt: skip
 
 
+def _reference(table: dict) -> str:
+    if len(table["factors"]) < 2 or len(table["orders"]) != len(table["factors"]) - 1:
+        return "give n factors and n - 1 orders of the error"
+    return ""
+
+
+KEYS = (
+    Key("engines", "list", item="string"),
+    Key("scene", (Key("base", "string"), Key("set", "table", {}))),
+    Key("steps", modes("number")),
+    Key("reference", (Key("engine", "string", "native"),
+                      Key("factors", "list", item="number", check=positive),
+                      Key("orders", "list", item="number")), check=_reference),
+    Key("twins", (Key("tolerance", default=1e-9, check=positive),), {"tolerance": 1e-9}),
+)  # fmt: skip
+
+
 @dataclass(frozen=True)
 class Study:
-    """The study as its data file gives it, checked."""
+    """The study as its settings give it, checked."""
 
     engines: tuple[str | type[Engine], ...]
     scene: dict
@@ -61,30 +77,18 @@ class Study:
     tolerance: float
 
 
-def load_study() -> Study:
-    """Read and check ``data/studies/workprecision.toml`` (at each call: package data)."""
-    data = files.read(NAME)
-    engines = data.get("engines")
-    if not (isinstance(engines, list) and engines and all(isinstance(e, str) for e in engines)):
-        raise SceneError(f"{SOURCE}: engines: must be a non-empty list of engine names")
-    spec = data.get("scene", {})
+def load_study(data: dict) -> Study:
+    """Return the study of its checked settings (``data/studies/workprecision.toml``)."""
+    spec = data["scene"]
     where = f"{SOURCE}: scene"
-    scene = files.with_settings(
-        files.base_scene(spec.get("base"), where), files.settings(spec.get("set", {}), where),
-        where,
-    )  # fmt: skip
+    scene = files.with_settings(files.base_scene(spec["base"], where),
+                                files.settings(spec["set"], where), where)  # fmt: skip
     scene["run"]["dt"] = "auto"
-    steps, ref = data.get("steps", {}), data.get("reference", {})
-    for mode in ("full", "quick"):
-        if not (isinstance(steps.get(mode), list) and steps[mode]):
-            raise SceneError(f"{SOURCE}: steps.{mode}: give a list of factors of dt_auto")
-    factors, orders = ref.get("factors", []), ref.get("orders", [])
-    if len(factors) < 2 or len(orders) != len(factors) - 1:
-        raise SceneError(f"{SOURCE}: reference: give n factors and n - 1 orders of the error")
-    tolerance = float(data.get("twins", {}).get("tolerance", 1e-9))
-    study = Study(tuple(engines), scene, {m: [float(f) for f in steps[m]] for m in steps},
-                  ref.get("engine", "native"), sorted(float(f) for f in factors),
-                  [float(p) for p in orders], tolerance)  # fmt: skip
+    steps, ref = data["steps"], data["reference"]
+    study = Study(tuple(data["engines"]), scene,
+                  {m: [float(f) for f in steps[m]] for m in ("full", "quick")},
+                  ref["engine"], sorted(float(f) for f in ref["factors"]),
+                  [float(p) for p in ref["orders"]], float(data["twins"]["tolerance"]))  # fmt: skip
     scene_from_dict(copy.deepcopy(scene), SOURCE)  # the settings make a valid scene
     return study
 
@@ -213,18 +217,6 @@ def twin_table(rows: list[dict], trajectories: dict, classes: dict, tolerance: f
                                       "agree"])  # fmt: skip
 
 
-def cpu_name() -> str:
-    """Return the CPU's model name from /proc/cpuinfo (else what Python knows)."""
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.lower().startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown"
-
-
 # --- the run --------------------------------------------------------------------------------
 
 
@@ -258,17 +250,18 @@ def warm_up(data: dict, cls: type[Engine], work: Path, factor: float, bar) -> No
     bar.update()
 
 
-def run_workprecision(
-    out_dir, quick: bool = False, engines: Sequence | None = None, progress: bool = True
-) -> dict[str, pd.DataFrame]:
-    """Run the study; write the CSVs, figure and summary into out_dir (see the module).
+def run(
+    settings: dict, out: Path, quick: bool = False, engines: Sequence | None = None,
+    progress: bool = True,
+) -> Outcome:  # fmt: skip
+    """Run the study; write the CSVs, figure and summary into out (see the module).
 
-    ``engines``: names or Engine classes in place of the data file's list. Returns the
-    tables by file name; ``frames["workprecision"].attrs`` holds the summary, the reference
-    (``reference``, ``uncertainty``) and the engines left out (``left_out``: name -> reason).
-    RuntimeError when the reference engine cannot run or its runs fail.
+    ``engines``: names or Engine classes in place of the settings' list. The outcome's
+    tables are by file name; ``tables["workprecision"].attrs`` holds the summary, the
+    reference (``reference``, ``uncertainty``) and the engines left out (``left_out``:
+    name -> reason). RuntimeError when the reference engine cannot run or its runs fail.
     """
-    study = load_study()
+    study = load_study(settings)
     data = study.scene
     classes, missing = left_out(study.engines if engines is None else engines, data)
     for engine, why in missing.items():
@@ -310,146 +303,17 @@ def run_workprecision(
     frame.attrs["versions"] = {r["engine"]: r["engine_version"] for r in rows}
     text = summary_text(study, frames, scene_from_dict(copy.deepcopy(data), NAME), quick)
     frame.attrs["summary"] = text
-    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for name, table in frames.items():
         write_table(out / f"{name}.csv", table)
     (out / f"{NAME}_summary.md").write_text(text)
     external = [n for n, c in classes.items() if c.external]
-    figure(frame, r_ref, frame.attrs["uncertainty"], out / f"{NAME}.png", external)
+    figures = [figure(frame, r_ref, frame.attrs["uncertainty"], out / f"{NAME}.png", external)]
     if progress:
         print(text)
-    return frames
-
-
-# --- summary and figure ---------------------------------------------------------------------
-
-
-def summary_text(study: Study, frames: dict, scene, quick: bool) -> str:
-    """Return Markdown: the scene, the reference, per engine order and cost, twins, left out."""
-    frame, orders = frames[NAME], frames[f"{NAME}_orders"]
-    ref, twins = frames[f"{NAME}_reference"], frames[f"{NAME}_twins"]
-    col, drv = scene.column, scene.drive
-    r_ref, spread = frame.attrs["reference"], frame.attrs["uncertainty"]
-    lines = [
-        "# Work and precision across codes", "",
-        f"CPU: {cpu_name()}; {'quick' if quick else 'full'} mode; one run per engine and dt "
-        "after a warm-up run (wall time of `run_engine`, process start-up included).", "",
-        f"Scene: N = {col.n_beads} beads, {drv.kind} drive, {col.contact_law.name}"
-        f"{', clipped' if col.clip_attractive else ''}, Omega = {scene.Omega:.3g}, "
-        f"Gamma = {scene.Gamma:.3g}, {scene.run.transient_periods:g} transient and "
-        f"{scene.run.periods:g} measured periods; "
-        f"dt_auto = {files.step_of(study.scene)(1.0):.6g} s.",
-        "",
-        f"Converged reference: {study.reference} at dt = "
-        + ", ".join(f"{f:g}" for f in study.reference_factors)
-        + f" dt_auto, Richardson-extrapolated (error orders {study.orders}): R^-1 = "
-        f"{r_ref:.12g} (uncertainty {spread / r_ref:.2g} relative).",
-    ]  # fmt: skip
-    for engine, group in ref.groupby("engine", sort=False):
-        if engine != study.reference:
-            limit = group["limit"].iloc[0]
-            lines.append(f"The limit of {engine} differs from it by {abs(limit / r_ref - 1):.2g} "
-                         "relative: the schemes share the continuous-time limit.")  # fmt: skip
-    lines += ["", "| engine | scheme | version | observed order (fit, finest pair) | error at "
-              "dt_auto | s at dt_auto | finest error | s at finest | own limit - reference |",
-              "|---" * 9 + "|"]  # fmt: skip
-    versions = frame.attrs.get("versions", {})
-    for o in orders.itertuples():
-        sub = frame[(frame.engine == o.engine) & (frame.status == "ok")]
-        auto, finest = sub[sub.factor == 1.0], sub.sort_values("dt").head(1)
-        cell = lambda s, c, fmt: format(s[c].iloc[0], fmt) if len(s) else "-"  # noqa: E731
-        lines.append(
-            f"| {o.engine} | {o.scheme} | {versions.get(o.engine, '')} | {o.order:.2f}, "
-            f"{o.order_finest:.2f} | "
-            f"{cell(auto, 'relative_error', '.2e')} | {cell(auto, 'wall_time_s', '.3g')} | "
-            f"{cell(finest, 'relative_error', '.2e')} | {cell(finest, 'wall_time_s', '.3g')} | "
-            f"{o.limit_offset:+.1e} |"
-        )
-    lines += ["", "Own limit - reference: the engine's finest steps Richardson-extrapolated "
-              "like the reference, relative to it (near 0: the same limit)."]  # fmt: skip
-    first = orders[(orders.order - 1).abs() < FIRST_ORDER]
-    lines += ["", f"First order ({', '.join(first.engine) or 'none'}): the damping force takes "
-              "the half-step velocities, lagging by dt/2, so the schemes are first order in "
-              "the damping (second order without it)."]  # fmt: skip
-    for o in orders[(orders.order - 1).abs() >= FIRST_ORDER].itertuples():
-        sub = frame[(frame.engine == o.engine) & (frame.status == "ok")].sort_values("dt")
-        signed = ", ".join(f"{r.signed_error:+.2e} at {r.factor:g}" for r in sub.itertuples())
-        lines.append(f"- {o.engine}: not first order over these steps; signed error "
-                     f"(R^-1 / reference - 1) by dt / dt_auto: {signed}.")  # fmt: skip
-    failed = frame[frame.status != "ok"]
-    for r in failed.itertuples():
-        lines.append(f"- {r.engine} at {r.factor:g} dt_auto failed: {r.message}")
-    lines += ["", f"## Round-off twins (tolerance {study.tolerance:g} relative in R^-1)", ""]
+    twins = frames[f"{NAME}_twins"]
     paired = twins[twins.twin != ""]
-    for (engine, twin), group in paired.groupby(["engine", "twin"], sort=False):
-        lines.append(
-            f"- {engine} against {twin} ({group.scheme.iloc[0]}): at most "
-            f"{group.relative_difference.max():.2g} relative in R^-1, "
-            f"{group.trajectory_difference_A0.max():.2g} A0 in the top bead's trajectory, "
-            f"at {len(group)} time steps: {'agree' if group.agree.all() else 'DO NOT agree'}."
-        )
-    for engine, group in twins[twins.twin == ""].groupby("engine", sort=False):
-        lines.append(f"- {engine}: no engine of beadcol's own with its scheme "
-                     f"{group.scheme.iloc[0]} in the list.")  # fmt: skip
-    if frame.attrs["left_out"]:
-        lines += ["", "## Left out", ""]
-        lines += [f"- {e}: {why}" for e, why in frame.attrs["left_out"].items()]
-    return "\n".join(lines) + "\n"
-
-
-def figure(
-    frame: pd.DataFrame, reference: float, uncertainty: float, path: Path, external=()
-) -> Path:
-    """Log-log: error against wall time and against dt, one line per engine.
-
-    The engines named in ``external`` are drawn dashed with open markers, so that a twin
-    lying on its native engine stays visible.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import NullFormatter
-
-    fig, (ax, ax_dt) = plt.subplots(1, 2, figsize=(11, 4.5))
-    for i, (engine, group) in enumerate(frame[frame.status == "ok"].groupby("engine", sort=False)):
-        group = group.sort_values("dt")
-        error = np.maximum(group.relative_error.to_numpy(float), 1e-16)
-        style = dict(marker="osD^vP*X"[i % 8], ls="-", ms=4, label=engine)
-        if engine in external:
-            style.update(ls="--", ms=8, mfc="none")
-        ax.loglog(group.wall_time_s, error, **style)
-        ax_dt.loglog(group.dt, error, **style)
-    for a in (ax, ax_dt):
-        a.axhline(max(uncertainty / reference, 1e-16), color="0.6", lw=0.8, ls="--",
-                  label="reference uncertainty")  # fmt: skip
-        a.set_ylabel("relative error of R^-1 (dimensionless)")
-        a.grid(True, which="both", alpha=0.3)
-        a.legend(fontsize=7)
-    ax.set_xlabel("wall time of the run (s)")
-    ax.set_title("error against run time", fontsize=10)
-    ax_dt.set_xlabel("time step dt (s)")
-    ax_dt.xaxis.set_minor_formatter(NullFormatter())
-    steps = sorted(frame.dt.unique())
-    ax_dt.set_xticks(steps, [f"{dt:.2g}" for dt in steps], fontsize=7)
-    ax_dt.set_title("error against time step", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python -m beadcol.harness.studies.workprecision --out DIR [--quick]``."""
-    parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("results/bench"))
-    parser.add_argument("--quick", action="store_true", help="the quick mode's step factors")
-    parser.add_argument("--engine", action="append", help="run only this engine (repeatable)")
-    args = parser.parse_args(argv)
-    run_workprecision(args.out, args.quick, args.engine)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    agree = int(paired.agree.sum())
+    summary = (f"{NAME}: {len(classes)} engines; {agree} of {len(paired)} twin runs agree to "
+               f"{study.tolerance:g}; {len(missing)} engines left out")  # fmt: skip
+    return Outcome(frames, figures, summary, agree == len(paired))

@@ -156,6 +156,20 @@ class LammpsEngine(ExternalCode):
         except Exception as err:  # noqa: BLE001 - a library that fails to load, too
             return "", f"{type(err).__name__}: {err}"
 
+    @staticmethod
+    def time_run(scene: Scene, workdir: Path, **options) -> dict:
+        """Time one run through LAMMPS' run command (the speed study): ``timing.time_run``."""
+        from beadcol.harness.engines.lammps import timing
+
+        return timing.time_run(scene, workdir, **options)
+
+    @staticmethod
+    def impact(column, setup: str, speed: float, workdir: Path, steps_per_contact=400):
+        """Run one impact on LAMMPS (the collision study): ``collision.lammps_impact``."""
+        from beadcol.harness.engines.lammps.collision import lammps_impact
+
+        return lammps_impact(column, setup, speed, workdir, steps_per_contact)
+
     @classmethod
     def info(cls) -> list[str]:
         """List the GRANULAR styles the decks need, present or missing."""

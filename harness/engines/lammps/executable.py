@@ -85,6 +85,7 @@ class LammpsExecutable(LammpsEngine):
     record = "file"
     command: tuple[str, ...] = ()
     timeout_s: float = 3600.0
+    time_run = impact = None  # LammpsEngine's run the library, not an executable
 
     @classmethod
     def probe(cls) -> tuple[str, str]:

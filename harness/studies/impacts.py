@@ -1,4 +1,4 @@
-"""The collision study: single impacts per contact law on every engine that has a hook.
+"""The collision study: single impacts per contact law on every engine that has ``impact``.
 
 It keeps the law apart from the scheme. Per law, setup, clipping and speed: e_law, the e
 the law gives (native impacts at shrinking steps, extrapolated to dt = 0:
@@ -7,11 +7,12 @@ reference (``reference``: closed form, exact solution, input e, Pade form) withi
 tolerance (the verdict); and per engine e_at_step, e at the study's step, whose difference
 from e_law is the scheme's error.
 
-``run_collisions(out_dir, quick)`` writes ``collisions.csv`` (those columns; then
-restitution (= e_at_step), contact time (s), largest overlap (m) and force (N) at the
-study's step with their reference values and relative errors) and ``collisions.png``
-(``figure``). The laws, speeds, levels, tolerances and engine hooks are in
-``data/studies/collisions.toml``.
+``run(settings, out, quick)`` (``beadcol bench --only collisions``) writes
+``collisions.csv`` (those columns; then restitution (= e_at_step), contact time (s),
+largest overlap (m) and force (N) at the study's step with their reference values and
+relative errors) and ``collisions.png`` (``figure``). The laws, speeds, levels, tolerances
+and engines are in ``data/studies/collisions.toml``; each engine runs an impact with its
+``Engine.impact``.
 """
 
 from __future__ import annotations
@@ -21,13 +22,25 @@ from pathlib import Path
 
 import pandas as pd
 
+from beadcol.harness.engines import get
 from beadcol.harness.output import write_table
 from beadcol.harness.report.plotting import engine_markers, pyplot, save
-from beadcol.harness.scene import contact_law
-from beadcol.harness.studies import files
+from beadcol.harness.scene import SceneError, contact_law
+from beadcol.harness.studies.study import Key, Outcome, modes, positive
 from beadcol.reference_solver import collision
 from beadcol.reference_solver.params import Column
 
+NAME = "collisions"
+KEYS = (
+    Key("radius", check=positive), Key("density", check=positive),
+    Key("setups", "list", item="string", check=lambda v: "" if set(v) <= {"wall", "pair"}
+        else "the setups are wall and pair"),
+    Key("speeds", modes("number")), Key("steps_per_contact", check=positive),
+    Key("levels", "list", item="number"), Key("terms", "integer"),
+    Key("tolerance", (Key("law", check=positive), Key("pade", check=positive))),
+    Key("engines", "list", item="string"),
+    Key("law", "table", each="name"),
+)  # fmt: skip
 QUANTITIES = ("restitution", "contact_time", "max_overlap", "max_force")
 
 
@@ -92,10 +105,23 @@ def verdict(e_law: float, error: float, e_ref: float, tolerance: float) -> str:
     return "differs" if gap > tolerance + error else "unresolved"
 
 
-def run_collisions(out_dir, quick: bool = False) -> pd.DataFrame:
+def impact_engines(settings: dict, source: str) -> dict:
+    """Engine name -> its ``impact`` function (SceneError for an engine without one)."""
+    out = {}
+    for name in settings["engines"]:
+        try:
+            impact = get(name).impact
+        except SceneError as err:
+            raise SceneError(f"{source}: engines: {err}") from None
+        if impact is None:
+            raise SceneError(f"{source}: engines: engine {name} cannot run a single impact")
+        out[name] = impact
+    return out
+
+
+def run(settings: dict, out: Path, quick: bool = False) -> Outcome:
     """Run every impact of the study; write collisions.csv and collisions.png."""
-    settings = files.read("collisions")
-    out_dir = Path(out_dir)
+    engines = impact_engines(settings, f"studies/{NAME}.toml")
     speeds = settings["speeds"]["quick" if quick else "full"]
     rows = []
     for name, contact in settings["law"].items():
@@ -104,37 +130,36 @@ def run_collisions(out_dir, quick: bool = False) -> pd.DataFrame:
                 column = law_column(settings, contact, setup, clipped, f"collisions: law.{name}")
                 for speed in speeds:
                     ref = reference(column, setup, speed)
-                    law_e = _law_e(settings, column, setup, speed)
-                    for engine, target in settings["impact"].items():
-                        rows.append(_row(name, column, setup, clipped, speed, engine, target,
-                                         ref, out_dir, settings["steps_per_contact"],
-                                         law_e=law_e,
-                                         tolerances=settings["tolerance"]))  # fmt: skip
+                    law_e = law_restitution(settings, column, setup, speed)
+                    for engine, impact in engines.items():
+                        rows.append(_row(name, column, setup, clipped, speed, engine, impact,
+                                         ref, out, settings["steps_per_contact"], law_e,
+                                         settings["tolerance"]))  # fmt: skip
     frame = pd.DataFrame(rows)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_table(out_dir / "collisions.csv", frame)
-    figure(frame, out_dir / "collisions.png")
-    return frame
+    out.mkdir(parents=True, exist_ok=True)
+    write_table(out / f"{NAME}.csv", frame)
+    figures = [figure(frame, out / f"{NAME}.png")]
+    judged = frame[frame.status == "ok"].drop_duplicates(["law", "setup", "clipped", "speed"])
+    judged = judged[judged.verdict != "no reference"]
+    matches, failed = int((judged.verdict == "matches").sum()), int((frame.status != "ok").sum())
+    summary = (f"{NAME}: e_law matches its reference in {matches} of {len(judged)} impacts; "
+               f"{failed} of {len(frame)} engine impacts failed")  # fmt: skip
+    return Outcome({NAME: frame}, figures, summary, matches == len(judged) and not failed)
 
 
-def _law_e(settings: dict, column, setup: str, speed: float):
+def law_restitution(settings: dict, column, setup: str, speed: float):
     """Return the law's converged e (``collision.law_restitution``) with the study's levels."""
     return collision.law_restitution(column, setup, speed, tuple(settings["levels"]),
                                      settings["terms"])  # fmt: skip
 
 
-def _row(name, column, setup, clipped, speed, engine, target, ref, out_dir, steps, *,
-         law_e=None, tolerances=None) -> dict:  # fmt: skip
+def _row(name, column, setup, clipped, speed, engine, impact, ref, out_dir, steps, law_e,
+         tolerances) -> dict:  # fmt: skip
     """Return one engine's impact as a row: the law's e and the scheme's error, quantities.
 
-    law_e: the law's converged e (computed with the study's levels if None); tolerances: the
-    ``[tolerance]`` table (the study's if None).
+    impact: the engine's ``impact``; law_e: the law's converged e; tolerances: the
+    ``[tolerance]`` table.
     """
-    settings = files.read("collisions") if law_e is None or tolerances is None else {}
-    if law_e is None:
-        law_e = _law_e(settings, column, setup, speed)
-    if tolerances is None:
-        tolerances = settings["tolerance"]
     kind = reference_kind(column)
     e_ref = ref.restitution if ref is not None else math.nan
     tolerance = tolerances["pade" if kind == "Pade form" else "law"] if kind else math.nan
@@ -150,14 +175,13 @@ def _row(name, column, setup, clipped, speed, engine, target, ref, out_dir, step
            "scheme_error": math.nan}  # fmt: skip
     try:
         work = out_dir / "runs" / f"{name}_{setup}_{int(clipped)}_{speed:g}_{engine}"
-        function = files.hook(target, f"collisions: impact.{engine}")
-        impact = function(column, setup, speed, work, steps_per_contact=steps)
+        result = impact(column, setup, speed, work, steps_per_contact=steps)
     except Exception as err:  # noqa: BLE001 - an engine's trouble is a row
         row.update(status="failed", message=f"{type(err).__name__}: {err}")
         return row
-    row.update(e_at_step=impact.restitution, scheme_error=impact.restitution - law_e.value)
+    row.update(e_at_step=result.restitution, scheme_error=result.restitution - law_e.value)
     for quantity in QUANTITIES:
-        value = getattr(impact, quantity)
+        value = getattr(result, quantity)
         expected = getattr(ref, quantity) if ref is not None else math.nan
         row[quantity] = value
         row[f"reference_{quantity}"] = expected

@@ -1,6 +1,7 @@
 """The contact-law table: each law on every engine, against the references, per drive.
 
-``run_laws(out_dir, quick)`` writes ``laws.csv``, one row per law and drive: the external
+``run(settings, out, quick)`` (``beadcol bench --only laws``) writes ``laws.csv``, one row
+per law and drive: the external
 engines against the native solver (R^-1 relative and the top bead's trajectory over A0),
 the native solver against the discrete linear response at small amplitude (at the
 automatic step, and extrapolated from dt and dt/2: the scheme's first-order error with
@@ -20,9 +21,22 @@ import pandas as pd
 from beadcol.harness.engines import option_sections, run_engine, scene_from_dict
 from beadcol.harness.output import write_table
 from beadcol.harness.scene import apply_setting
-from beadcol.harness.studies import files
+from beadcol.harness.studies.study import Key, Outcome, positive
 from beadcol.reference_solver import linear, theory
 from beadcol.reference_solver.solver import time_step
+
+NAME = "laws"
+VARIANT = (Key("name", "string"), Key("set", "table", None), Key("by_law", "table", {}),
+           Key("omega_factor", default=None, check=positive),
+           Key("Gamma", default=None, check=positive))  # fmt: skip
+KEYS = (
+    Key("engines", "list", item="string"), Key("linear", "string"), Key("continuum", "string"),
+    Key("drives", "list", item="string"), Key("n_beads", "integer"),
+    Key("sizes", "list", item="integer"), Key("small", check=positive),
+    Key("transient_periods", check=positive), Key("periods", check=positive),
+    Key("column", (Key("radius", check=positive), Key("density", check=positive))),
+    Key("variant", VARIANT, [], each="item"), Key("law", "table", each="name"),
+)  # fmt: skip
 
 
 def scene_data(settings: dict, contact: dict, kind: str, n_beads: int) -> dict:
@@ -85,7 +99,7 @@ def twin_columns(settings: dict, data: dict, prefix: str, changes: dict, variant
     short = copy.deepcopy(data)
     short["run"] = {"transient_periods": 2, "periods": 4, "steady": False}  # twins: not steady
     short["measure"] = {"trajectory": True}
-    if "omega_factor" in variant:
+    if variant.get("omega_factor") is not None:
         col = scene_from_dict(copy.deepcopy(data), "laws").column
         omega = variant["omega_factor"] * linear.eigenfrequencies(col, data["drive"]["kind"], 1)[0]
         short["drive"]["omega"] = omega
@@ -135,14 +149,15 @@ def continuum_columns(settings: dict, contact: dict, kind: str, workdir: Path) -
     return out
 
 
-def run_laws(out_dir, quick: bool = False) -> pd.DataFrame:
+def run(settings: dict, out: Path, quick: bool = False) -> Outcome:
     """Run the table; write laws.csv (quick: the first drive only)."""
-    settings = files.read("laws")
-    out_dir = Path(out_dir)
     drives = settings["drives"][:1] if quick else settings["drives"]
-    rows = [law_row(settings, name, contact, kind, out_dir / "runs")
+    rows = [law_row(settings, name, contact, kind, out / "runs")
             for name, contact in settings["law"].items() for kind in drives]  # fmt: skip
     frame = pd.DataFrame(rows)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_table(out_dir / "laws.csv", frame)
-    return frame
+    out.mkdir(parents=True, exist_ok=True)
+    write_table(out / f"{NAME}.csv", frame)
+    status = [c for c in frame.columns if c.endswith("status")]
+    failed = sum(int(frame[c].astype(str).str.startswith("failed").sum()) for c in status)
+    summary = f"{NAME}: {len(frame)} laws and drives, {failed} external runs failed"
+    return Outcome({NAME: frame}, [], summary, not failed)
