@@ -16,7 +16,7 @@ import pytest
 
 import beadcol
 from beadcol.harness import cli
-from beadcol.reference_solver.progress import ENV, bars_allowed
+from beadcol.harness.progress import ENV, bars_allowed
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -76,20 +76,20 @@ def test_no_progress_decides_for_the_process_and_its_workers(clean_env):
     assert cli.main(["--no-progress", "list"]) == 0
     assert os.environ[ENV] == "0"
     assert not bars_allowed()
-    code = "from beadcol.reference_solver.progress import bars_allowed; print(bars_allowed())"
+    code = "from beadcol.harness.progress import bars_allowed; print(bars_allowed())"
     child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert child.stdout.strip() == "False", child.stderr
 
 
 def test_progress_follows_whether_stderr_is_a_terminal(clean_env):
-    clean_env.setattr("beadcol.reference_solver.progress.stderr_is_terminal", lambda: True)
+    clean_env.setattr("beadcol.harness.progress.stderr_is_terminal", lambda: True)
     assert cli.main(["list"]) == 0
     assert os.environ[ENV] == "1"
     assert bars_allowed()
     assert cli.main(["--no-progress", "list"]) == 0  # the flag wins over a terminal
     assert os.environ[ENV] == "0"
     clean_env.delenv(ENV)
-    clean_env.setattr("beadcol.reference_solver.progress.stderr_is_terminal", lambda: False)
+    clean_env.setattr("beadcol.harness.progress.stderr_is_terminal", lambda: False)
     assert cli.main(["list"]) == 0
     assert os.environ[ENV] == "0"
     assert not bars_allowed()
@@ -172,15 +172,11 @@ def test_debug_leaves_input_errors_one_line(clean_env, capsys):
 
 @pytest.fixture
 def fake_studies(clean_env):
-    """Every study's entry point replaced by one that records its call."""
+    """Every study's run (``run`` of its module) replaced by one that records its call."""
     calls = []
-    entry = {"precision": "run_precision", "stability": "run_suite", "speed": "run_speed",
-             "collisions": "run_collisions", "laws": "run_laws",
-             "workprecision": "run_workprecision", "estimates": "run_estimates"}  # fmt: skip
-    assert set(entry) == set(cli.STUDIES)
-    for study, function in entry.items():
-        clean_env.setattr(f"beadcol.harness.studies.{study}.{function}",
-                          lambda out, quick, _s=study: calls.append((_s, quick)))  # fmt: skip
+    for name, study in cli.STUDIES.items():
+        record = lambda settings, out, quick, _s=name: calls.append((_s, quick))  # noqa: E731
+        clean_env.setattr(f"{study.module}.run", record)
     return calls
 
 

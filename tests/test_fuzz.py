@@ -10,8 +10,9 @@ both forms of a quantity), ``--set`` overrides (garbage included), campaign file
 results folders for ``beadcol report``, baselines for ``beadcol regress`` and command-line
 options. Known hostile inputs are listed in ``KNOWN`` (one test each).
 
-Every call goes through ``invoke`` (the CLI in-process, stdout and stderr captured at the
-Python and the file-descriptor level, a temporary working folder, a time limit). Beyond the
+Every call goes through ``invoke`` (``fuzz_judge.py``; the strategies are in
+``fuzz_strategies.py``): the CLI in-process, stdout and stderr captured at the Python and the
+file-descriptor level, a temporary working folder, a time limit. Beyond the
 rule, a few checks of the results themselves (each says so in its message): an ``ok`` row
 has a finite positive R^-1 measured over at least one drive period, ``drive.phase`` is taken
 modulo 2 pi, a row agrees with its campaign coordinates, and some campaign inputs that are
@@ -37,166 +38,56 @@ from __future__ import annotations
 import contextlib
 import copy
 import csv
-import datetime
 import io
-import json
 import math
-import multiprocessing
-import os
-import re
 import shutil
-import signal
 import sys
 import tempfile
 import time
 import tomllib
-import traceback
-import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
 from conftest import CONTRACT_COLUMNS, to_toml, toml_value
+from fuzz_judge import (
+    BASELINE_COLUMNS,
+    BASES,
+    COST_KEYS,
+    ENGINES,
+    FAST_ENGINES,
+    FORMS,
+    KEYS,
+    LIMIT,
+    REGRESSION_COLUMNS,
+    REPORT_COLUMNS,
+    SCALE,
+    STATS,
+    Input,
+    _describe,
+    _entry,
+    _raise_collected,
+    _read_rows,
+    invoke,
+    row_problems,
+    run_input,
+    violation,
+)
+from fuzz_strategies import (
+    TEXT,
+    any_value,
+    costly,
+    engines_for,
+    must_refuse_scene,
+    mutated_scene,
+    phase_problem,
+    rare,
+    shrunk,
+    small_scene,
+    timing_of,
+    value_for,
+)
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
-
-from beadcol.harness.cli import main
-from beadcol.harness.shipped import shipped_path
-
-REPO = Path(__file__).resolve().parents[1]
-LIMIT = float(os.environ.get("BEADCOL_FUZZ_LIMIT", "10"))
-SCALE = float(os.environ.get("BEADCOL_FUZZ_SCALE", "1"))
-COLLECT = os.environ.get("BEADCOL_FUZZ_COLLECT", "") not in ("", "0")
-LOG = os.environ.get("BEADCOL_FUZZ_LOG", "")
-TIMED_OUT = "timed out"
-
-# The result columns every results CSV carries (the engine contract, README).
-REPORT_COLUMNS = ["case", "engine", "status", "Omega", "b", "reciprocal_response", "message"]
-REGRESSION_COLUMNS = ["case", "engine", "quantity", "baseline", "now", "moved"]
-BASELINE_COLUMNS = ["case", "engine", "scene_id", "lammps_version", "separated"]
-
-# Scene keys (README: Scene files), forms of one quantity, and the keys that set a run's cost.
-KEYS = {
-    "column": ["n_beads", "radius", "density", "mu", "alpha", "length", "kappa", "b", "beta",
-               "gravity", "clip_attractive", "length_convention"],
-    "drive": ["kind", "amplitude", "Gamma", "omega", "Omega", "frequency", "phase",
-              "ramp_periods"],
-    "run": ["transient_periods", "periods", "dt"],
-    "measure": ["response", "separation", "trajectory", "window"],
-    "lammps": ["pair_style"],
-}  # fmt: skip
-FORMS = (("omega", "Omega", "frequency"), ("amplitude", "Gamma"), ("b", "beta"))
-COST_KEYS = {
-    "column.n_beads", "column.radius", "column.density", "column.mu", "column.alpha",
-    "column.length", "column.kappa", "column.b", "column.beta", "column.gravity",
-    "drive.amplitude", "drive.Gamma", "drive.omega", "drive.Omega", "drive.frequency",
-    "drive.ramp_periods", "run.transient_periods", "run.periods", "run.dt",
-}  # fmt: skip
-ENGINES = ("native", "lammps", "linear", "bessel")
-FAST_ENGINES = ("linear", "bessel")  # no time stepping: cheap at any accepted setting
-
-
-def _shipped(name: str) -> dict:
-    return tomllib.loads(shipped_path("scene", name).read_text())
-
-
-BASES = {name: _shipped(name) for name in ("paper", "glass", "stiff_column", "wall")}
-
-
-# --- the one way in -----------------------------------------------------------------------
-
-
-class _TimeLimit(BaseException):
-    """Raised by the timer (a BaseException: the engines turn an Exception into a row)."""
-
-
-def _expire(signum, frame):
-    for child in multiprocessing.active_children():  # sweep workers started by this process
-        child.kill()
-    raise _TimeLimit
-
-
-def _process_warnings() -> None:
-    """Warnings as a ``beadcol`` process shows them: Python's default filters, on stderr."""
-    warnings.resetwarnings()
-    warnings.simplefilter("default")
-    for category in (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning):
-        warnings.simplefilter("ignore", category)
-
-    def show(message, category, filename, lineno, file=None, line=None):
-        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
-
-    warnings.showwarning = show
-
-
-def invoke(argv, cwd, *, limit=LIMIT, closed_stdout=False):
-    """Run ``beadcol ARGV`` in-process in folder cwd: (exit code, stdout, stderr).
-
-    What a process would show: an uncaught exception is exit 1 with its traceback on stderr;
-    output of the C libraries and of worker processes (file descriptors 1 and 2) is included.
-    The code is ``TIMED_OUT`` when the call takes longer than ``limit`` seconds.
-    ``closed_stdout``: stdout is a pipe whose reader has gone (``beadcol ... | head``).
-    """
-    out, err = io.StringIO(), io.StringIO()
-    pipe_out = None
-    if closed_stdout:
-        read_end, write_end = os.pipe()
-        os.close(read_end)
-        pipe_out = open(write_end, "w", buffering=1)  # closed below
-    old_cwd = os.getcwd()
-    saved, raw = [], []
-    sys.stdout.flush()
-    sys.stderr.flush()
-    for fd in (1, 2):
-        tmp = tempfile.TemporaryFile()
-        saved.append(os.dup(fd))
-        os.dup2(tmp.fileno(), fd)
-        raw.append(tmp)
-    old_handler = signal.signal(signal.SIGALRM, _expire)
-    code = None
-    try:
-        os.chdir(cwd)
-        with (
-            contextlib.redirect_stdout(pipe_out or out),
-            contextlib.redirect_stderr(err),
-            warnings.catch_warnings(),
-        ):
-            _process_warnings()
-            signal.setitimer(signal.ITIMER_REAL, limit)
-            try:
-                code = main([str(a) for a in argv])
-            except SystemExit as exit_:  # argparse, or sys.exit(): what the process returns
-                code = 0 if exit_.code is None else exit_.code
-                if not isinstance(code, int):
-                    print(code, file=sys.stderr)
-                    code = 1
-            except _TimeLimit:
-                code = TIMED_OUT
-            except BaseException:  # noqa: BLE001 - what the interpreter would do
-                err.write(traceback.format_exc())
-                code = 1
-            finally:
-                signal.setitimer(signal.ITIMER_REAL, 0)
-    finally:
-        signal.signal(signal.SIGALRM, old_handler)
-        os.chdir(old_cwd)
-        if pipe_out is not None:
-            with contextlib.suppress(OSError):
-                pipe_out.close()
-        for fd, copy_fd in zip((1, 2), saved, strict=True):
-            os.dup2(copy_fd, fd)
-            os.close(copy_fd)
-    text = []
-    for tmp in raw:
-        tmp.seek(0)
-        text.append(tmp.read().decode("utf-8", "replace"))
-        tmp.close()
-    return code, out.getvalue() + text[0], err.getvalue() + text[1]
-
-
-# --- bookkeeping ----------------------------------------------------------------------------
-
-STATS: dict[str, dict] = {}
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -237,510 +128,6 @@ def fuzz_summary(request):
     capture = request.config.pluginmanager.get_plugin("capturemanager")
     with capture.global_and_fixture_disabled() if capture else contextlib.nullcontext():
         print("\n" + "\n".join(lines), file=sys.stderr)
-
-
-def _entry(name: str) -> dict:
-    return STATS.setdefault(name, {"inputs": 0, "violations": [], "codes": {}})
-
-
-def _raise_collected(name: str) -> None:
-    """Collect mode: the test fails at its end, listing every input that broke the rule."""
-    found = _entry(name)["violations"]
-    if found:
-        listing = "\n\n".join(found[:20])
-        more = f"\n\n... and {len(found) - 20} more" if len(found) > 20 else ""
-        raise AssertionError(
-            f"{len(found)} of {_entry(name)['inputs']} inputs broke the rule:\n\n{listing}{more}"
-        )
-
-
-# --- TOML text ----------------------------------------------------------------------------
-
-
-# --- one input and its checks ---------------------------------------------------------------
-
-
-@dataclass
-class Input:
-    """One command line, the files it needs and what its results must satisfy."""
-
-    argv: list
-    files: dict = field(default_factory=dict)  # relative path -> text or bytes
-    results: list = field(default_factory=list)  # result CSVs required on exit 0/1
-    columns: list = field(default_factory=lambda: list(CONTRACT_COLUMNS))
-    refuse: str = ""  # why this input must end with exit 2 ("" = either way)
-    rows: object = None  # callable(rows, code) -> problem text or ""
-    closed_stdout: bool = False
-    prepare: object = None  # callable(folder) run after the files are written
-
-
-def _snapshot(folder: Path) -> dict:
-    out = {}
-    for path in folder.rglob("*"):
-        with contextlib.suppress(OSError):
-            out[str(path.relative_to(folder))] = path.stat().st_mtime_ns
-    return out
-
-
-def _describe(inp: Input, folder: Path, code, stdout: str, stderr: str) -> str:
-    parts = [f"beadcol {' '.join(map(_shell, inp.argv))}   (in {folder})"]
-    for name, text in inp.files.items():
-        body = text.decode("utf-8", "replace") if isinstance(text, bytes) else text
-        body = body if len(body) < 1500 else body[:1500] + "\n..."
-        parts.append(f"--- {name}:\n{body.rstrip()}")
-    parts.append(f"--- exit {code!r}; stdout (end): {stdout[-300:].strip()!r}")
-    parts.append(f"--- stderr (end): {stderr[-900:].strip()!r}")
-    return "\n".join(parts)
-
-
-def _shell(arg) -> str:
-    text = str(arg)
-    return text if re.fullmatch(r"[\w./=:+,@%-]+", text) else repr(text)
-
-
-def _read_rows(path: Path) -> tuple[list, list]:
-    with open(path, newline="", encoding="utf-8") as handle:
-        reader = csv.DictReader(handle)
-        return list(reader.fieldnames or []), list(reader)
-
-
-def judge(inp: Input, folder: Path, code, stdout: str, stderr: str) -> str:
-    """The problem with one outcome, or "" when it keeps the rule."""
-    if code == TIMED_OUT:
-        return f"HANG: no exit within the time limit of {LIMIT:g} s"
-    if "Traceback (most recent call last)" in stderr:
-        last = [ln for ln in stderr.strip().splitlines() if ln.strip()][-1:]
-        return f"TRACEBACK (exit {code}): {last[0] if last else ''}"
-    if code not in (0, 1, 2):
-        return f"EXIT CODE {code!r} is none of 0, 1, 2"
-    if code == 2:
-        lines = stderr.rstrip("\n").split("\n")
-        if len(lines) != 1 or not lines[0].strip():
-            return f"EXIT 2 WITH {len(lines)} LINES on stderr instead of one"
-        return ""
-    if inp.refuse:
-        return f"ACCEPTED (exit {code}) an input that must be refused: {inp.refuse}"
-    for name in inp.results:
-        path = folder / name
-        if not path.is_file():
-            return f"EXIT {code} WITHOUT THE RESULT FILE {name}"
-        try:
-            header, rows = _read_rows(path)
-        except (OSError, UnicodeDecodeError, csv.Error) as err:
-            return f"EXIT {code} WITH AN UNREADABLE {name}: {err}"
-        missing = [c for c in inp.columns if c not in header]
-        if missing:
-            return f"EXIT {code}: {name} lacks the columns {', '.join(missing[:6])}"
-        if inp.rows is not None and name == inp.results[0]:
-            problem = inp.rows(rows, code)
-            if problem:
-                return problem
-    return ""
-
-
-def run_input(inp: Input, test: str) -> tuple:
-    """Write the files into a fresh folder, invoke, judge; record or raise a violation."""
-    folder = Path(tempfile.mkdtemp(prefix="beadcol_fuzz_"))
-    try:
-        for name, text in inp.files.items():
-            path = folder / name
-            path.parent.mkdir(parents=True, exist_ok=True)
-            if isinstance(text, bytes):
-                path.write_bytes(text)
-            else:
-                path.write_text(text, encoding="utf-8")
-        if inp.prepare is not None:
-            inp.prepare(folder)
-        before = _snapshot(folder)
-        code, stdout, stderr = invoke(inp.argv, folder, closed_stdout=inp.closed_stdout)
-        problem = judge(inp, folder, code, stdout, stderr)
-        if not problem and code == 2:
-            after = _snapshot(folder)
-            changed = sorted(k for k, v in after.items() if before.get(k) != v)
-            if changed:
-                problem = f"EXIT 2 BUT WROTE {', '.join(changed[:5])}"
-        entry = _entry(test)
-        entry["inputs"] += 1
-        label = f"exit {code}" if code in (0, 1, 2) else str(code)
-        entry["codes"][label] = entry["codes"].get(label, 0) + 1
-        if problem:
-            violation(test, problem + "\n" + _describe(inp, folder, code, stdout, stderr))
-        return code, stdout, stderr, folder
-    finally:
-        _chmod_back(folder)
-        shutil.rmtree(folder, ignore_errors=True)
-
-
-def violation(test: str, text: str) -> None:
-    _entry(test)["violations"].append(text)
-    if LOG:
-        with open(LOG, "a") as handle:
-            handle.write(json.dumps({"test": test, "violation": text}) + "\n")
-    if not COLLECT:
-        raise AssertionError(text)
-
-
-def _chmod_back(folder: Path) -> None:
-    for path in [folder, *folder.rglob("*")]:
-        with contextlib.suppress(OSError):
-            if path.is_dir():
-                path.chmod(0o755)
-
-
-# --- row checks -----------------------------------------------------------------------------
-
-
-def _float(text) -> float:
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return math.nan
-
-
-def row_problems(
-    rows, code, *, engines=None, response=True, timing=None, onset=False, n_beads=None, labels=False
-) -> str:
-    """Well-formed rows: statuses, messages, exit code, finite numbers of the ok rows.
-
-    timing = (transient_periods, periods) of the scene when known: an ok time-domain row
-    must have measured at least one drive period.
-    """
-    if not rows:
-        return f"EXIT {code} WITH NO ROWS"
-    if engines is not None and sorted(r["engine"] for r in rows) != sorted(engines):
-        return f"ROWS FOR {sorted(r['engine'] for r in rows)}, engines asked {sorted(engines)}"
-    failed = [r for r in rows if r["status"] == "failed"]
-    odd = [r for r in rows if r["status"] not in ("ok", "unsteady", "failed")]
-    if odd:
-        return f"A ROW WITH STATUS {odd[0]['status']!r}"
-    if any(not r["message"].strip() for r in rows if r["status"] != "ok"):
-        return "A FAILED OR UNSTEADY ROW WITHOUT A MESSAGE"
-    if code != (1 if failed else 0):
-        return f"EXIT {code} WITH {len(failed)} FAILED ROWS OF {len(rows)}"
-    for r in rows:
-        if r["status"] == "failed":
-            continue
-        where = f"{r['engine']} row {r.get('case', '')!s}".strip()
-        if n_beads is not None and _float(r["n_beads"]) != n_beads:
-            return f"WRONG ROW: {where} has n_beads {r['n_beads']}, the scene {n_beads}"
-        if onset:
-            gamma_c = _float(r.get("Gamma_c"))
-            if not (math.isfinite(gamma_c) and gamma_c > 0):
-                return f"SILENTLY WRONG: ok onset {where} with Gamma_c = {r.get('Gamma_c')}"
-            continue
-        if not response:
-            continue
-        rinv = _float(r["reciprocal_response"])
-        if not (math.isfinite(rinv) and rinv > 0):
-            return f"SILENTLY WRONG: ok {where} with R^-1 = {r['reciprocal_response']!r}"
-        if not math.isfinite(_float(r["response_phase"])):
-            return f"SILENTLY WRONG: ok {where} with phase {r['response_phase']}"
-        if timing is not None and r["engine"] in ("native", "lammps"):
-            transient, periods = timing
-            dt, steps, omega = _float(r["dt"]), _float(r["steps"]), _float(r["omega"])
-            period = 2 * math.pi / omega
-            transient = max(transient, _float(r.get("transient_periods", transient)))
-            window = steps * dt - transient * period
-            if window < period - 2 * dt:
-                return (
-                    f"SILENTLY WRONG: ok {where}: R^-1 = {rinv:.6g} measured over "
-                    f"{window / period:.3g} drive periods (run.periods = {periods!r})"
-                )
-        if labels:
-            problem = _label_problem(r, where)
-            if problem:
-                return problem
-    return ""
-
-
-LABEL_COLUMNS = {"drive.Omega": "Omega", "drive.Gamma": "Gamma", "drive.amplitude": "amplitude",
-                 "column.b": "b", "column.n_beads": "n_beads",
-                 "drive.kind": "drive_kind"}  # fmt: skip
-
-
-def _label_problem(row: dict, where: str) -> str:
-    """A campaign row must have the values its case label (the coordinates) says."""
-    for item in row.get("case", "").split(" "):
-        key, _, value = item.partition("=")
-        column = LABEL_COLUMNS.get(key)
-        if column is None or column not in row:
-            continue
-        expected, got = _float(value), _float(row[column])
-        if math.isnan(expected):
-            same = value == row[column]
-        else:
-            same = math.isclose(expected, got, rel_tol=1e-6, abs_tol=1e-12)
-        if not same:
-            return f"SILENTLY WRONG: {where}: its label says {key}={value}, the row has {got!r}"
-    return ""
-
-
-# --- generators: values ---------------------------------------------------------------------
-
-HOSTILE = [
-    0, -1, 1, 2, 0.3, -0.0, 1e-300, 5e-324, 1e300, -1e300, 1e17, 2**63 - 1, -(2**63),
-    math.nan, math.inf, -math.inf, "nan", "inf", "1.0", "", "abc", "auto", "hann", "bead",
-    True, False, [], [1.0], {}, {"x": 1}, datetime.date(2000, 1, 1),
-    datetime.datetime(2000, 1, 1, 12, 0), datetime.time(12, 0),
-]  # fmt: skip
-TEXT = st.text(st.characters(blacklist_categories=("Cs",)), max_size=6)
-# n_beads gets only values that are cheap at any outcome (no accepted 1e8-bead column)
-N_BEADS = st.sampled_from([-1, 0, 1, 2, 3, 4, 2.0, 1e300, 10**15, 2**63 - 1, True, "3", []])
-VALUES = st.one_of(
-    st.sampled_from(HOSTILE),
-    st.sampled_from(HOSTILE),
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.integers(-(2**63), 2**63 - 1),
-    TEXT,
-)
-
-
-def rare(draw, percent: int) -> bool:
-    """True in about ``percent`` % of the examples (hypothesis favours small integers)."""
-    return draw(st.integers(0, 99)) >= 100 - percent
-
-
-def value_for(key: str):
-    return N_BEADS if key == "column.n_beads" else VALUES
-
-
-def costly(key: str, value, base=None) -> bool:
-    """A value that could make an accepted scene slow to integrate (then: fast engines only)."""
-    if key not in COST_KEYS or isinstance(value, bool) or not isinstance(value, int | float):
-        return False
-    if key == "column.n_beads":
-        return not 1 <= value <= 6
-    if key in ("run.periods", "run.transient_periods", "drive.ramp_periods"):
-        return not value <= 10  # short runs stay short whatever the value
-    if isinstance(base, int | float) and not isinstance(base, bool) and base > 0:
-        return not (0.25 * base <= value <= 4 * base)
-    return True
-
-
-CHOICES = {
-    "drive.kind": ["bead", "wall"], "column.length_convention": ["paper", "surface"],
-    "measure.window": ["hann", "rectangular"], "run.dt": ["auto"],
-    "lammps.pair_style": ["granular", "gran/hertz/history"],
-    "column.clip_attractive": [False, True], "measure.response": [True, False],
-    "measure.separation": [True, False], "measure.trajectory": [False, True],
-    # what a user may well type, hostile-but-fair: short windows, phases beyond 2 pi
-    "run.periods": [0.3, 0.5, 1, 2.5, 1e-12], "run.transient_periods": [0, 0.5, 1, 2],
-    "drive.ramp_periods": [0, 0.5, 1], "drive.phase": [0.5, -2.0, 7.0, 100.0, 1e6, 1e17],
-    "column.n_beads": [1, 2, 3, 5],
-}  # fmt: skip
-
-
-def fair_value(key: str, current):
-    """A value a user could mean: a choice of the key, or the current number scaled a little."""
-    if key in CHOICES:
-        return st.sampled_from(CHOICES[key])
-    if isinstance(current, int | float) and not isinstance(current, bool) and current > 0:
-        return st.sampled_from([0.5, 0.8, 1.25, 2.0]).map(lambda f: current * f)
-    section, _, name = key.partition(".")
-    if name in PLAUSIBLE:
-        return st.just(PLAUSIBLE[name])
-    return value_for(key)
-
-
-def any_value(draw, key: str, current):
-    """Half the time a fair value, half the time a hostile one."""
-    return draw(fair_value(key, current) if draw(st.booleans()) else value_for(key))
-
-
-def shrunk(name: str, n_beads: int, transient: int, periods) -> dict:
-    """A shipped scene with a few beads and periods: valid and a few ms to run."""
-    scene = copy.deepcopy(BASES[name])
-    scene["column"]["n_beads"] = n_beads
-    run = scene.setdefault("run", {})
-    run["transient_periods"], run["periods"] = transient, periods
-    drive = scene["drive"]
-    if "ramp_periods" in drive:
-        drive["ramp_periods"] = min(drive["ramp_periods"], transient)
-    return scene
-
-
-@st.composite
-def small_scene(draw) -> tuple[str, dict]:
-    name = draw(st.sampled_from(sorted(BASES)))
-    scene = shrunk(
-        name,
-        draw(st.integers(1, 4)),
-        draw(st.sampled_from([0, 1, 2])),
-        draw(st.sampled_from([1, 2, 3, 1.5])),
-    )
-    return name, scene
-
-
-def _other_form(section: str, key: str) -> str | None:
-    for forms in FORMS:
-        if key in forms and section in ("drive", "column"):
-            return forms[(forms.index(key) + 1) % len(forms)]
-    return None
-
-
-PLAUSIBLE = {"Gamma": 0.5, "amplitude": 1e-5, "omega": 10.0, "Omega": 1.0, "frequency": 2.0,
-             "b": 0.03, "beta": 10.0}  # fmt: skip
-
-
-# how a scene file gets changed: mostly one value, now and then its structure
-SCENE_OPS = ["set"] * 8 + ["drop"] * 2 + ["drop_section", "unknown_key", "unknown_section",
-                                         "not_a_table", "both_forms", "phase"]  # fmt: skip
-
-
-@st.composite
-def mutated_scene(draw):
-    """(scene dict, notes): a shrunk shipped scene after 0 to 4 mutations."""
-    name, scene = draw(small_scene())
-    notes = {"base": name, "costly": False, "touched": set()}
-    for _ in range(draw(st.sampled_from([0, 1, 1, 1, 2, 2, 3, 4]))):
-        op = draw(st.sampled_from(SCENE_OPS))
-        sections = [s for s in scene if isinstance(scene[s], dict)] or ["column"]
-        if op == "set":
-            section = draw(st.sampled_from(sorted(KEYS)))
-            key = draw(st.sampled_from(KEYS[section]))
-            table = scene.setdefault(section, {})
-            if not isinstance(table, dict):
-                continue
-            base = table.get(key)
-            value = any_value(draw, f"{section}.{key}", base)
-            if draw(st.booleans()):  # replace the other forms, as a user editing the file
-                for forms in FORMS:
-                    if key in forms and section in ("drive", "column"):
-                        for other in forms:
-                            table.pop(other, None)
-            notes["costly"] |= costly(f"{section}.{key}", value, base)
-            notes["touched"].add(f"{section}.{key}")
-            table[key] = value
-        elif op == "phase" and isinstance(scene.get("drive"), dict):
-            scene["drive"]["phase"] = draw(st.sampled_from(CHOICES["drive.phase"]))
-            notes["touched"].add("drive.phase")
-        elif op == "drop":
-            section = draw(st.sampled_from(sections))
-            if isinstance(scene.get(section), dict) and scene[section]:
-                key = draw(st.sampled_from(sorted(scene[section])))
-                del scene[section][key]
-                notes["touched"].add(f"{section}.{key}")
-        elif op == "drop_section":
-            scene.pop(draw(st.sampled_from(sections)), None)
-            notes["touched"].add("section")
-        elif op == "unknown_key":
-            section = draw(st.sampled_from(sections))
-            if isinstance(scene.get(section), dict):
-                key = draw(
-                    st.sampled_from(
-                        ["colour", "Omega ", "NBEADS", "n-beads", "a\nb", "é", "x.y", ""]
-                    )
-                    | TEXT
-                )
-                if key not in KEYS.get(section, []):
-                    scene[section][key] = draw(VALUES)
-                    notes["touched"].add("unknown")
-        elif op == "unknown_section":
-            section = draw(st.sampled_from(["columns", "Drive", "sec\ntwo", "", "run "]) | TEXT)
-            if section not in KEYS and section not in scene:
-                scene[section] = {"x": 1}
-                notes["touched"].add("unknown")
-        elif op == "not_a_table":
-            section = draw(st.sampled_from(sorted(KEYS)))
-            scene[section] = draw(st.sampled_from([5, "column", [1, 2], [{"n_beads": 3}], True]))
-            notes["touched"].add("section")
-        elif op == "both_forms":
-            section = draw(st.sampled_from(["drive", "column"]))
-            table = scene.get(section)
-            if isinstance(table, dict):
-                present = [k for forms in FORMS for k in forms if k in table]
-                if present:
-                    other = _other_form(section, draw(st.sampled_from(present)))
-                    if other and other not in table:
-                        table[other] = PLAUSIBLE[other]
-                        notes["touched"].add(f"{section}.{other}")
-    notes["costly"] |= long_trajectory(scene)
-    return scene, notes
-
-
-def long_trajectory(scene: dict) -> bool:
-    """A trajectory over more than 10 periods: a file of every step, slow to write, not a hang.
-
-    (The glass scene at its default 20 + 20 periods writes 3.9 million samples, 160 MB.)
-    """
-    measure = scene.get("measure")
-    if not isinstance(measure, dict) or measure.get("trajectory") is not True:
-        return False
-    timing = timing_of(scene)
-    return timing is None or sum(timing) > 10
-
-
-def must_refuse_scene(scene: dict) -> str:
-    """Why a scene dict must be refused, for the reasons the checks here are sure of."""
-    for section in scene:
-        if section not in KEYS:
-            return f"unknown section [{section}]"
-        if not isinstance(scene[section], dict):
-            return f"[{section}] is not a table"
-        for key in scene[section]:
-            if key not in KEYS[section]:
-                return f"unknown key {section}.{key}"
-    for section in ("drive", "column"):
-        table = scene.get(section, {})
-        for forms in FORMS:
-            present = [k for k in forms if k in table]
-            if len(present) > 1:
-                return f"both forms of one quantity ({section}: {', '.join(present)})"
-    return ""
-
-
-def _number(value) -> float | None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return None
-    return float(value) if math.isfinite(value) else None
-
-
-def timing_of(scene: dict):
-    """(transient_periods, periods) when both are plain finite numbers (defaults 20)."""
-    run = scene.get("run", {})
-    if not isinstance(run, dict):
-        return None
-    transient = _number(run.get("transient_periods", 20.0))
-    periods = _number(run.get("periods", 20.0))
-    return None if transient is None or periods is None else (transient, periods)
-
-
-def engines_for(draw, notes) -> list[str]:
-    if notes["costly"]:
-        return draw(st.lists(st.sampled_from(FAST_ENGINES), min_size=1, max_size=2, unique=True))
-    pool = ["native"] * 4 + ["linear", "bessel"] + (["lammps"] if notes["base"] != "glass" else [])
-    return draw(st.lists(st.sampled_from(pool), min_size=1, max_size=3, unique=True))
-
-
-# --- phase: taken modulo 2 pi ---------------------------------------------------------------
-
-
-def phase_problem(scene: dict, engines, code, folder_rows) -> str:
-    """drive.phase = p and p mod 2 pi must give the same R^-1 (to 1e-4)."""
-    phase = _number(scene.get("drive", {}).get("phase"))
-    if code != 0 or phase is None or abs(phase) <= 2 * math.pi or "native" not in engines:
-        return ""
-    native = [r for r in folder_rows if r["engine"] == "native" and r["status"] == "ok"]
-    if not native:
-        return ""
-    reduced = copy.deepcopy(scene)
-    reduced["drive"]["phase"] = math.fmod(phase, 2 * math.pi)
-    folder = Path(tempfile.mkdtemp(prefix="beadcol_fuzz_phase_"))
-    try:
-        (folder / "s.toml").write_text(to_toml(reduced))
-        code2, _, _ = invoke(["run", "s.toml", "--engine", "native", "--out", "r.csv"], folder)
-        if code2 != 0 or not (folder / "r.csv").is_file():
-            return ""
-        ref = _float(_read_rows(folder / "r.csv")[1][0]["reciprocal_response"])
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
-    got = _float(native[0]["reciprocal_response"])
-    if not math.isclose(got, ref, rel_tol=1e-4):
-        return (
-            f"SILENTLY WRONG: drive.phase = {phase!r} gives R^-1 = {got:.8g}, its value "
-            f"modulo 2 pi ({math.fmod(phase, 2 * math.pi)!r}) gives {ref:.8g}"
-        )
-    return ""
 
 
 # --- 1. scene files -------------------------------------------------------------------------

@@ -45,11 +45,11 @@ from pathlib import Path
 
 import pytest
 from conftest import toml_key, toml_value
+from fuzz_judge import TIMED_OUT
+from fuzz_judge import invoke as fuzz_invoke
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 from test_faults import alive
-from test_fuzz import TIMED_OUT
-from test_fuzz import invoke as fuzz_invoke
 
 from beadcol.harness.engines import process as external
 from beadcol.harness.engines.registry import ENGINES_FILE
@@ -80,7 +80,7 @@ def rare(draw, percent: int) -> bool:
 
 
 def invoke(argv: list, cwd: Path, limit: float = LIMIT) -> tuple:
-    """test_fuzz's ``invoke`` (in-process, its time limit), the engines file not outliving it."""
+    """fuzz_judge's ``invoke`` (in-process, its time limit), the engines file not outliving it."""
     old_env = os.environ.get(ENGINES_FILE)
     try:
         return fuzz_invoke(argv, cwd, limit=limit)
