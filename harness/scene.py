@@ -1,6 +1,6 @@
 """Scene files (TOML): loading, ``--set`` overrides, validation and resolution to SI numbers.
 
-Every error is a :class:`SceneError` whose text is one line naming the file and the key.
+Every error is a :class:`reader.SceneError` whose text is one line naming the file and the key.
 """
 
 from __future__ import annotations
@@ -9,15 +9,16 @@ import dataclasses
 import hashlib
 import json
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
-from beadcol.reference_solver import laws, params
+from beadcol.harness.contact import CONTACT_KEYS, contact_column, contact_key
+from beadcol.harness.reader import Reader, SceneError, parse_override, read_toml
+from beadcol.reference_solver import params
 from beadcol.reference_solver.params import Column, Drive
 from beadcol.reference_solver.response import WINDOWS
 from beadcol.reference_solver.solver import Run, UnstableStep, time_step
@@ -33,26 +34,14 @@ KEYS = {
     "drive": {"kind", "amplitude", "Gamma", "omega", "Omega", "frequency", "phase", "ramp_periods"},
     "run": {"transient_periods", "periods", "dt", "tolerance", "steady"},
     "measure": {"response", "separation", "trajectory", "window"},
-    "contact": {
-        "law", "damping", "young", "poisson", "wall_young", "wall_poisson", "k_n", "wall_k_n",
-        "gamma_n", "eta_n", "restitution",
-    },
+    "contact": CONTACT_KEYS,
 }  # fmt: skip
 REQUIRED_SECTIONS = ("column", "drive")
 # forms of one quantity: a scene gives exactly one of each group
 ALTERNATIVES = (("omega", "Omega", "frequency"), ("amplitude", "Gamma"), ("b", "beta"))
 MAX_STEPS = 1e11
 MAX_BEADS = 1_000_000
-MAX_FILE_BYTES = 1_000_000
 MIN_AMPLITUDE = 1e-200  # in bead radii: smaller drives underflow in the response
-
-
-class SceneError(ValueError):
-    """Bad scene input; str() is the one-line message for the user, key the dotted key."""
-
-    def __init__(self, message: str, key: str = ""):
-        super().__init__(message)
-        self.key = key
 
 
 @dataclass(frozen=True)
@@ -119,125 +108,6 @@ class Scene:
     def Gamma(self) -> float:
         """Peak drive acceleration over g."""
         return self.drive.Gamma(self.column.gravity)
-
-
-class _Reader:
-    """Typed access to one section with errors that name file and key."""
-
-    def __init__(self, source: str, section: str, table, keys=None):
-        self.source, self.section = source, section
-        if not isinstance(table, dict):
-            self.fail("", "must be a table")
-        self.table = table
-        keys = KEYS[section] if keys is None else keys
-        for key in table:
-            if key not in keys:
-                self.fail(key, f"unknown key (allowed: {', '.join(sorted(keys))})")
-
-    def fail(self, key: str, what: str) -> NoReturn:
-        name = f"{self.section}.{key}" if key else f"[{self.section}]"
-        raise SceneError(f"{self.source}: {name}: {what}", name)
-
-    def has(self, key: str) -> bool:
-        return key in self.table
-
-    def one_of(self, keys: tuple[str, ...]) -> str:
-        """Return the one key of ``keys`` the section gives (several or none: an error)."""
-        present = [k for k in keys if k in self.table]
-        if len(present) > 1:
-            found = ", ".join(present)
-            self.fail(present[1], f"give only one of {', '.join(keys)} (found {found})")
-        if not present:
-            self.fail(keys[0], f"missing: give one of {', '.join(keys)}")
-        return present[0]
-
-    def number(self, key, default=None, *, positive=False, nonnegative=False, required=True):
-        if key not in self.table:
-            if default is None and required:
-                self.fail(key, "missing")
-            return default
-        value = self.table[key]
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            self.fail(key, f"must be a number, got {value!r}")
-        try:
-            value = float(value)
-        except OverflowError:
-            self.fail(key, "out of range")
-        if not math.isfinite(value):
-            self.fail(key, f"must be finite, got {value!r}")
-        if positive and not value > 0:
-            self.fail(key, f"must be positive, got {value!r}")
-        if nonnegative and value < 0:
-            self.fail(key, f"must not be negative, got {value!r}")
-        return value
-
-    def integer(self, key, *, minimum=1, maximum=None):
-        if key not in self.table:
-            self.fail(key, "missing")
-        value = self.table[key]
-        if isinstance(value, bool) or not isinstance(value, int):
-            self.fail(key, f"must be an integer, got {value!r}")
-        if value < minimum:
-            self.fail(key, f"must be at least {minimum}, got {value!r}")
-        if maximum is not None and value > maximum:
-            self.fail(key, f"must be at most {maximum}, got {value!r}")
-        return value
-
-    def boolean(self, key, default):
-        value = self.table.get(key, default)
-        if not isinstance(value, bool):
-            self.fail(key, f"must be true or false, got {value!r}")
-        return value
-
-    def choice(self, key, choices, default=None):
-        if key not in self.table and default is None:
-            self.fail(key, f"missing: one of {', '.join(map(repr, choices))}")
-        value = self.table.get(key, default)
-        if value not in choices:
-            self.fail(key, f"must be one of {', '.join(map(repr, choices))}, got {value!r}")
-        return value
-
-
-def parse_override(text: str, source: str = "--set") -> tuple[str, str, object]:
-    """``section.key=value`` -> (section, key, value); value is TOML, a bare word a string."""
-    path, sep, raw = text.partition("=")
-    section, dot, key = path.strip().partition(".")
-    if not sep or not dot or not section or not key:
-        raise SceneError(f"{source}: {text!r}: expected section.key=value")
-    raw = raw.strip()
-    if any(c in text for c in "\n\r\x00"):
-        raise SceneError(f"{source}: {text!r}: must be one line")
-    try:
-        parsed = tomllib.loads(f"v = {raw}")
-    except tomllib.TOMLDecodeError:
-        parsed = {"v": raw}
-    if list(parsed) != ["v"]:
-        raise SceneError(f"{source}: {text!r}: holds more than one TOML value")
-    return section, key.strip(), parsed["v"]
-
-
-def read_toml(path: str | Path, source: str | None = None) -> dict:
-    """Read a TOML file as nested dicts; SceneError (naming the file) when it cannot."""
-    source = str(path) if source is None else source
-    if "\x00" in str(path):
-        raise SceneError(f"{source!r}: not a file name (a NUL byte)")
-    path = Path(path)
-    try:
-        if path.exists() and not path.is_file():  # a folder, a FIFO, a device: never read
-            raise SceneError(f"{source}: not a regular file")
-        if path.exists() and path.stat().st_size > MAX_FILE_BYTES:
-            raise SceneError(f"{source}: larger than {MAX_FILE_BYTES} bytes: not a scene file")
-        return tomllib.loads(path.read_bytes().decode("utf-8"))
-    except SceneError:
-        raise
-    except FileNotFoundError:
-        raise SceneError(f"{source}: no such file") from None
-    except OSError as err:
-        raise SceneError(f"{source}: cannot read: {err.strerror}") from None
-    except UnicodeDecodeError:
-        raise SceneError(f"{source}: not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"{source}: not valid TOML: {err}") from None
 
 
 def apply_setting(data: dict, key: str, value, source: str, replace_forms: bool = False,
@@ -316,12 +186,14 @@ def scene_from_dict(data: dict, source: str = "<scene>",
     for section in REQUIRED_SECTIONS:
         if section not in data:
             raise SceneError(f"{source}: [{section}]: missing section")
-    col = _Reader(source, "column", data["column"])
-    drv = _Reader(source, "drive", data["drive"])
-    run = _Reader(source, "run", data.get("run", {}))
-    mea = _Reader(source, "measure", data.get("measure", {}))
+    col = Reader(source, "column", data["column"], KEYS["column"])
+    drv = Reader(source, "drive", data["drive"], KEYS["drive"])
+    run = Reader(source, "run", data.get("run", {}), KEYS["run"])
+    mea = Reader(source, "measure", data.get("measure", {}), KEYS["measure"])
 
-    contact = _Reader(source, "contact", data["contact"]) if "contact" in data else None
+    contact = None
+    if "contact" in data:
+        contact = Reader(source, "contact", data["contact"], KEYS["contact"])
     stiffness = next((k for k in ("kappa", "mu") if col.has(k)), "mu")
     if contact is not None:
         column = _in_range(contact, contact_key(contact), lambda: _column(col, contact))
@@ -421,7 +293,7 @@ def _step(column: Column, drive: Drive, run: Run) -> float:
 
 def _options(source: str, spec: OptionSection, table) -> dict[str, Any]:
     """Validate an engine's section against its declaration; fill in the defaults."""
-    reader = _Reader(source, spec.section, table, set(spec.defaults))
+    reader = Reader(source, spec.section, table, set(spec.defaults))
     for key, value in table.items():
         if key in spec.choices:
             reader.choice(key, spec.choices[key])
@@ -437,7 +309,7 @@ def _same_type(value, default) -> bool:
     return type(value) is type(default)
 
 
-def _in_range(reader: _Reader, key: str, derive):
+def _in_range(reader: Reader, key: str, derive):
     """derive(); its numbers must be finite and non-zero (no overflow, no underflow)."""
     try:
         out = derive()
@@ -448,14 +320,14 @@ def _in_range(reader: _Reader, key: str, derive):
     return out
 
 
-def _column(col: _Reader, contact: _Reader | None = None) -> Column:
+def _column(col: Reader, contact: Reader | None = None) -> Column:
     n = col.integer("n_beads", maximum=MAX_BEADS)
     gravity = col.number("gravity", DEFAULT_GRAVITY, positive=True)
     convention = col.choice("length_convention", params.LENGTH_CONVENTIONS, "paper")
     clip = col.boolean("clip_attractive", False)
     density = col.number("density", positive=True)
     if contact is not None:
-        return _contact_column(col, contact, n, density, gravity, clip, convention)
+        return contact_column(col, contact, n, density, gravity, clip, convention)
     material = [k for k in ("radius", "mu", "alpha") if col.has(k)]
     continuum = [k for k in ("length", "kappa", "b", "beta") if col.has(k)]
     if material and continuum:
@@ -482,82 +354,7 @@ def _column(col: _Reader, contact: _Reader | None = None) -> Column:
     return Column(n, radius, density, mu, alpha, gravity, clip, convention)
 
 
-# [contact]: the keys each elastic law takes, and those of the damping models
-LAW_KEYS = {"hertz": ("young", "poisson", "wall_young", "wall_poisson"),
-            "hooke": ("k_n", "wall_k_n")}  # fmt: skip
-DAMPING_KEYS = ("gamma_n", "eta_n", "restitution")
-
-
-def contact_key(contact: _Reader) -> str:
-    """Return the key of [contact] to name when the law's numbers overflow."""
-    return next((k for k in ("young", "k_n") if contact.has(k)), "law")
-
-
-def _contact_column(col: _Reader, contact: _Reader, n: int, density: float, gravity: float,
-                    clip: bool, convention: str) -> Column:  # fmt: skip
-    """Build a column whose contact law comes from [contact] (the column: its geometry)."""
-    for key in ("mu", "alpha", "kappa", "b", "beta"):
-        if col.has(key):
-            col.fail(key, "not with a [contact] section, which gives the contact law: give "
-                     "the column's radius or length and density")  # fmt: skip
-    size = col.one_of(("radius", "length"))
-    value = col.number(size, positive=True)
-    radius = value if size == "radius" else params.radius_from_length(n, value, convention)
-    law = _law(contact, radius, density)
-    elastic, damping = law.elastic, law.damping
-    mu = law.k_pair / math.sqrt(radius)  # the continuum scales (Omega) of the equivalent Hertz law
-    alpha = law.c_pair / math.sqrt(radius) if damping == "viscoelastic" else 0.0
-    return Column(n, radius, density, mu, alpha if elastic == "hertz" else 0.0, gravity, clip,
-                  convention, law)  # fmt: skip
-
-
-def contact_law(table: dict, radius: float, density: float, source: str) -> params.ContactLaw:
-    """Return the contact law of a [contact] table for beads of radius (m) and density."""
-    return _law(_Reader(source, "contact", table), radius, density)
-
-
-def _law(contact: _Reader, radius: float, density: float) -> params.ContactLaw:
-    """Read a [contact] section into its law (each law and damping model: its own keys)."""
-    mass = 4.0 / 3.0 * math.pi * radius**3 * density
-    elastic = contact.choice("law", tuple(LAW_KEYS), "hertz")
-    damping = contact.choice("damping", laws.DAMPING_MODELS, "none")
-    for other, keys in LAW_KEYS.items():
-        for key in keys:
-            if other != elastic and contact.has(key):
-                contact.fail(key, f"not a parameter of the {elastic} law "
-                             f"(it takes {', '.join(LAW_KEYS[elastic])})")  # fmt: skip
-    wanted = laws.PARAMETER.get(damping)
-    for key in DAMPING_KEYS:
-        if key != wanted and contact.has(key):
-            contact.fail(key, f"not a parameter of damping = {damping!r}"
-                         + (f" (it takes {wanted})" if wanted else ""))  # fmt: skip
-    if elastic == "hertz":
-        young = contact.number("young", positive=True)
-        poisson = _poisson(contact, "poisson", None)
-        wall_young = contact.number("wall_young", young, positive=True)
-        wall_poisson = _poisson(contact, "wall_poisson", poisson)
-        k_pair, k_wall = laws.hertz_coefficients(radius, young, poisson, wall_young, wall_poisson)
-    else:
-        k_pair = contact.number("k_n", positive=True)
-        k_wall = contact.number("wall_k_n", k_pair, positive=True)
-    value = 0.0
-    if wanted == "restitution":
-        value = contact.number("restitution", positive=True)
-        if value > 1.0:
-            contact.fail("restitution", f"must lie in (0, 1], got {value!r}")
-    elif wanted is not None:
-        value = contact.number(wanted, nonnegative=True)
-    return laws.contact_law(elastic, k_pair, k_wall, damping, value, mass, radius)
-
-
-def _poisson(contact: _Reader, key: str, default: float | None) -> float:
-    value = contact.number(key, default)
-    if not -1.0 < value < 0.5:
-        contact.fail(key, f"must lie in (-1, 0.5), got {value!r}")
-    return value
-
-
-def _drive(drv: _Reader, column: Column) -> Drive:
+def _drive(drv: Reader, column: Column) -> Drive:
     kind = drv.choice("kind", params.DRIVE_KINDS)
     g = column.gravity
     which = drv.one_of(("omega", "Omega", "frequency"))

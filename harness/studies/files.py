@@ -13,7 +13,8 @@ from importlib import resources
 from pathlib import Path
 
 from beadcol.harness.engines import Engine, get, option_sections, scene_from_dict
-from beadcol.harness.scene import SceneError, apply_setting, read_toml
+from beadcol.harness.reader import SceneError, read_toml
+from beadcol.harness.scene import apply_setting
 from beadcol.harness.shipped import names, shipped_path
 from beadcol.reference_solver.solver import time_step
 

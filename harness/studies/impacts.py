@@ -22,10 +22,11 @@ from pathlib import Path
 
 import pandas as pd
 
+from beadcol.harness.contact import contact_law
 from beadcol.harness.engines import get
 from beadcol.harness.output import write_table
+from beadcol.harness.reader import SceneError
 from beadcol.harness.report.plotting import engine_markers, pyplot, save
-from beadcol.harness.scene import SceneError, contact_law
 from beadcol.harness.studies.study import Key, Outcome, modes, positive
 from beadcol.reference_solver import collision
 from beadcol.reference_solver.params import Column

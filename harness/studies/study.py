@@ -6,7 +6,7 @@ which writes its tables and figures into ``out`` and returns an ``Outcome``. ``S
 registry's entry, ``beadcol.harness.studies.STUDIES``) reads and checks the settings with
 ``validate`` and calls ``run``; the module is imported only then.
 
-``validate`` checks a data file as the scene loader checks a scene (``scene._Reader``):
+``validate`` checks a data file as the scene loader checks a scene (``reader.Reader``):
 every key declared, of its kind, one line ``file: field: message`` (a ``SceneError``, exit 2)
 naming the first wrong one.
 """
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
 
-from beadcol.harness.scene import SceneError, _Reader
+from beadcol.harness.reader import Reader, SceneError
 
 
 class _Required:
@@ -51,7 +51,7 @@ class Key:
     check: Callable[[Any], str] | None = None
 
 
-class _Table(_Reader):
+class _Table(Reader):
     """The scene loader's reader of one table, its fields named by their dotted path."""
 
     def fail(self, key: str, what: str) -> NoReturn:

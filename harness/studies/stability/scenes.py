@@ -14,7 +14,8 @@ from pathlib import Path
 
 from beadcol.harness.engines import scene_from_dict
 from beadcol.harness.engines.tolerance import relation
-from beadcol.harness.scene import Scene, SceneError, read_toml
+from beadcol.harness.reader import SceneError, read_toml
+from beadcol.harness.scene import Scene
 from beadcol.harness.studies import files
 from beadcol.harness.studies.study import Key, positive, validate
 from beadcol.reference_solver import linear
