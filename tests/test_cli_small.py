@@ -16,6 +16,7 @@ import pytest
 
 import beadcol
 from beadcol.harness import cli
+from beadcol.harness.cli import about
 from beadcol.harness.progress import ENV, bars_allowed
 
 REPO = Path(__file__).resolve().parents[1]
@@ -181,8 +182,8 @@ def fake_studies(clean_env):
 
 
 def test_every_study_has_an_estimate():
-    assert set(cli.STUDY_SECONDS) == set(cli.STUDIES)
-    for full, quick in cli.STUDY_SECONDS.values():
+    assert set(about.STUDY_SECONDS) == set(cli.STUDIES)
+    for full, quick in about.STUDY_SECONDS.values():
         assert 0 < quick <= full
 
 
@@ -207,8 +208,8 @@ def test_bench_says_how_long_before_it_starts(fake_studies, capsys, tmp_path, qu
     assert names == ", ".join(cli.STUDIES)
     assert bool(flag) is quick
     assert other_mode == ("in full" if quick else "--quick")
-    full = sum(f for f, _ in cli.STUDY_SECONDS.values())
-    brief = sum(q for _, q in cli.STUDY_SECONDS.values())
+    full = sum(f for f, _ in about.STUDY_SECONDS.values())
+    brief = sum(q for _, q in about.STUDY_SECONDS.values())
     mine, theirs = (brief, full) if quick else (full, brief)
     assert abs(_seconds(this) - mine) <= 30
     assert abs(_seconds(other) - theirs) <= 30
