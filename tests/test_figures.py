@@ -11,7 +11,8 @@ from test_report import _assert_image
 from beadcol.harness.campaigns.campaign import load_campaign
 from beadcol.harness.campaigns.regress import compare, make_baseline
 from beadcol.harness.campaigns.sweep import sweep
-from beadcol.harness.engines import load_scene, run_engine
+from beadcol.harness.engines import get, load_scene, run_engine
+from beadcol.harness.report.curves import _quantity, discrete_reciprocal_response, onto, unwrap_lag
 from beadcol.harness.report.figures import (
     agreement_figure,
     comparisons,
@@ -19,16 +20,12 @@ from beadcol.harness.report.figures import (
     scene_response_figure,
     verdict_line,
 )
-from beadcol.harness.report.plotting import (
+from beadcol.harness.report.styles import (
     ENGINE_STYLE,
-    _quantity,
     b_styles,
-    discrete_reciprocal_response,
     engine_colours,
     engine_markers,
     engine_order,
-    onto,
-    unwrap_lag,
 )
 from beadcol.harness.report.tables import agreement_table, read_results
 from beadcol.harness.report.verdict_figures import (
@@ -40,7 +37,7 @@ from beadcol.harness.report.verdict_figures import (
     trajectory_figure,
 )
 from beadcol.harness.shipped import shipped_path
-from beadcol.harness.studies import collisions, files
+from beadcol.harness.studies import files, impacts
 
 SCENE = str(shipped_path("scene", "paper"))
 SMALL = ["column.n_beads=10", "run.transient_periods=2", "run.periods=4", "run.steady=false"]
@@ -255,17 +252,18 @@ def test_regression_figure(folder, tmp_path):
 
 def test_collisions_figure_of_native_impacts(tmp_path):
     settings = files.read("collisions")
-    rows = []
+    rows, impact = [], get("native").impact
     for name in ("hertz", "restitution", "viscoelastic"):
         for clipped in (False, True):
-            column = collisions.law_column(settings, settings["law"][name], "wall", clipped, "t")
+            column = impacts.law_column(settings, settings["law"][name], "wall", clipped, "t")
             for speed in (0.01, 0.1):
-                ref = collisions.reference(column, "wall", speed)
-                hook = settings["impact"]["native"]
-                rows.append(collisions._row(name, column, "wall", clipped, speed, "native", hook,
-                                            ref, tmp_path, 100))  # fmt: skip
+                ref = impacts.reference(column, "wall", speed)
+                law_e = impacts.law_restitution(settings, column, "wall", speed)
+                tolerance = settings["tolerance"]
+                rows.append(impacts._row(name, column, "wall", clipped, speed, "native", impact,
+                                         ref, tmp_path, 100, law_e, tolerance))  # fmt: skip
     frame = pd.DataFrame(rows)
     assert set(frame.status) == {"ok"}
     error = (frame.restitution - frame.reference_restitution).abs()
     assert error[frame.law == "hertz"].max() < 1e-5  # visible only on a log axis
-    _assert_image(collisions.figure(frame, tmp_path / "collisions.png"))
+    _assert_image(impacts.figure(frame, tmp_path / "collisions.png"))

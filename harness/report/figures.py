@@ -8,32 +8,32 @@ import numpy as np
 import pandas as pd
 
 from beadcol.harness.report.agreement import order, tolerance, usable
+from beadcol.harness.report.curves import continuum_lines, discrete_reciprocal_response, omega_grid
 from beadcol.harness.report.plotting import (
-    FAIL,
     OMEGA_LABEL,
-    PAPER_LAWS,
-    ZERO_FLOOR,
     _failed_note,
     _kinds,
     _no_data,
     b_keys,
-    b_styles,
-    continuum_lines,
-    discrete_reciprocal_response,
-    engine_colours,
-    engine_markers,
-    engine_order,
     engine_points,
     figure,
     figure_legend,
     legend,
-    omega_grid,
     panels,
     pyplot,
     response_panel,
     save,
     verdict_title,
-)  # fmt: skip
+)
+from beadcol.harness.report.styles import (  # fmt: skip
+    FAIL,
+    PAPER_LAWS,
+    ZERO_FLOOR,
+    b_styles,
+    engine_colours,
+    engine_markers,
+    engine_order,
+)
 from beadcol.harness.report.tables import (
     FINITE_AMPLITUDE,
     _nanmax_abs,

@@ -4,7 +4,7 @@
 error of every pair of engines), ``trajectory_figure`` (compare's trajectories.png: the top
 bead's z(t) of every engine and their differences) and ``regression_figure``
 (regression.png of ``beadcol regress``: every check against its tolerance). Every figure's
-title is its verdict; engines keep the colours of ``plotting.engine_colours``.
+title is its verdict; engines keep the colours of ``styles.engine_colours``.
 """
 
 from __future__ import annotations
@@ -16,17 +16,13 @@ import numpy as np
 import pandas as pd
 
 from beadcol.harness.report.figures import comparisons, response_figure, verdict_line
-from beadcol.harness.report.plotting import (
+from beadcol.harness.report.plotting import figure, legend, pyplot, save, verdict_title
+from beadcol.harness.report.styles import (  # fmt: skip
     FAIL,
     ZERO_FLOOR,
     engine_colours,
     engine_order,
-    figure,
-    legend,
-    pyplot,
-    save,
-    verdict_title,
-)  # fmt: skip
+)
 
 __all__ = ["matrix_figure", "phase_figure", "regression_figure", "trajectory_figure"]
 

@@ -26,7 +26,8 @@ from beadcol.harness.contact import contact_law
 from beadcol.harness.engines import get
 from beadcol.harness.output import write_table
 from beadcol.harness.reader import SceneError
-from beadcol.harness.report.plotting import engine_markers, pyplot, save
+from beadcol.harness.report.plotting import pyplot, save
+from beadcol.harness.report.styles import engine_markers
 from beadcol.harness.studies.study import Key, Outcome, modes, positive
 from beadcol.reference_solver import collision
 from beadcol.reference_solver.params import Column
