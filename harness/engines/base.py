@@ -32,12 +32,13 @@ COLUMNS = [
     "error_method", "error_phase", "error_transient", "top_height", "linear_strain",
     "linear_force_ratio", "linear_reciprocal_response", "ramp_periods", "transient_periods",
     "periods", "twin_engine", "twin_reciprocal_response", "twin_response_phase",
+    "lammps_command",
 ]  # fmt: skip
 # The type of each column in a stored row (floats may be NaN; JSON gives ints for whole floats).
 COLUMN_TYPES: dict[str, type | tuple[type, ...]] = {
     **dict.fromkeys(["scene_id", "engine", "status", "message", "drive_kind", "engine_version",
                      "length_convention", "model", "scheme", "window", "source", "versions",
-                     "contact_law"],
+                     "contact_law", "lammps_command"],
                     str),
     **dict.fromkeys(["n_beads", "steps"], int),
     **dict.fromkeys(["amplitude", "omega", "Omega", "b", "Gamma", "dt", "reciprocal_response",
@@ -185,7 +186,7 @@ def base_row(scene: Scene, engine: str, model: str = "", scheme: str = "") -> Ro
         **_regime(scene), "ramp_periods": drv.ramp_periods,
         "transient_periods": scene.run.transient_periods, "periods": scene.run.periods,
         "twin_engine": "", "twin_reciprocal_response": math.nan,
-        "twin_response_phase": math.nan,
+        "twin_response_phase": math.nan, "lammps_command": "",
     }  # fmt: skip
 
 

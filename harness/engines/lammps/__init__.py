@@ -1,4 +1,4 @@
-"""LAMMPS as an engine: coefficients, decks from the templates, in-process runs, extraction.
+"""LAMMPS as an engine: coefficients, decks (the installed scripts), in-process runs, extraction.
 
 Only numbers the harness computed and enumerated choices reach a deck; no text of a scene
 file is ever pasted into LAMMPS input.
@@ -24,7 +24,7 @@ from beadcol.harness.engines.lammps.deck import (
 )
 from beadcol.harness.scene import OptionSection, Scene
 
-__all__ = ["PAIR_STYLES", "Deck", "LammpsEngine", "lammps_coefficients", "render"]
+__all__ = ["PAIR_STYLES", "Deck", "LammpsEngine", "lammps_coefficients", "render", "run_deck"]
 REQUIRED_STYLES = (("pair", "granular"), ("pair", "gran/hertz/history"), ("fix", "wall/gran"))
 
 
@@ -45,10 +45,15 @@ def lammps_module():
     return lammps
 
 
-def new_instance(log: str | Path | None = None):
-    """Return a new LAMMPS instance writing its log to ``log`` (or nowhere)."""
+def new_instance(log: str | Path | None = None, variables: dict[str, str] | None = None):
+    """Return a new LAMMPS instance writing its log to ``log`` (or nowhere).
+
+    ``variables``: index variables, given as on the command line (``-var NAME VALUE``).
+    """
     lammps = lammps_module()
     args = ["-screen", "none", "-nocite", "-log", str(log) if log else "none"]
+    for name, value in (variables or {}).items():
+        args += ["-var", name, value]
     return lammps.lammps(cmdargs=args)
 
 
@@ -82,14 +87,25 @@ def _error_line(err: Exception, log: Path) -> str:
 
 
 def open_deck(deck: Deck, log: Path):
-    """Return a LAMMPS instance with the deck's set-up done (everything before its run)."""
-    lmp = new_instance(log)
+    """Return a LAMMPS instance with the deck's set-up done (everything before its run).
+
+    The instance reads the deck's script with its variables and ``stage`` setup (the script
+    jumps to its end before the run commands).
+    """
+    lmp = new_instance(log, deck.variables | {"stage": "setup"})
     try:
-        lmp.commands_string(deck.setup)
+        lmp.file(str(deck.script))
     except Exception:
         lmp.close()
         raise
     return lmp
+
+
+def run_deck(lmp, deck: Deck) -> None:
+    """Run the deck's run commands on an instance ``open_deck`` set up (``stage`` run)."""
+    lmp.command("variable stage delete")
+    lmp.command("variable stage index run")
+    lmp.file(str(deck.script))
 
 
 def recorded(lmp, name: str, n: int) -> np.ndarray:
@@ -127,9 +143,9 @@ def deck_heights(lmp, deck: Deck) -> tuple[np.ndarray, np.ndarray | None]:
 class LammpsEngine(ExternalCode):
     """LAMMPS' GRANULAR package through its Python module, in the harness' process.
 
-    The deck is rendered from the templates beside this module (``deck.render``); the top
-    bead's z is recorded every step the measurement uses and measured by the same code as the
-    native engine.
+    The deck is an installed LAMMPS script run with the scene's variables (``deck.render``);
+    the top bead's z is recorded every step the measurement uses and measured by the same
+    code as the native engine. ``lammps_command`` is the shell command that runs it by hand.
     """
 
     name = "lammps"
@@ -142,19 +158,6 @@ class LammpsEngine(ExternalCode):
     inputs_name = "deck"
     label = "LAMMPS"
     record = "memory"  # how the deck records the top bead (see deck.render)
-
-    @classmethod
-    def probe(cls) -> tuple[str, str]:
-        """LAMMPS' version date, as the library reports it, and why it cannot run ('' if it can).
-
-        It cannot when the module or a needed style is missing, or the library fails to load.
-        """
-        try:
-            return check_lammps(), ""
-        except LammpsUnavailable as err:
-            return "", str(err)
-        except Exception as err:  # noqa: BLE001 - a library that fails to load, too
-            return "", f"{type(err).__name__}: {err}"
 
     @staticmethod
     def time_run(scene: Scene, workdir: Path, **options) -> dict:
@@ -171,6 +174,19 @@ class LammpsEngine(ExternalCode):
         return lammps_impact(column, setup, speed, workdir, steps_per_contact)
 
     @classmethod
+    def probe(cls) -> tuple[str, str]:
+        """LAMMPS' version date, as the library reports it, and why it cannot run ('' if it can).
+
+        It cannot when the module or a needed style is missing, or the library fails to load.
+        """
+        try:
+            return check_lammps(), ""
+        except LammpsUnavailable as err:
+            return "", str(err)
+        except Exception as err:  # noqa: BLE001 - a library that fails to load, too
+            return "", f"{type(err).__name__}: {err}"
+
+    @classmethod
     def info(cls) -> list[str]:
         """List the GRANULAR styles the decks need, present or missing."""
         styles = lammps_info()["styles"]
@@ -179,6 +195,15 @@ class LammpsEngine(ExternalCode):
     def write(self, scene: Scene, folder: Path) -> Deck:
         """Render the scene's deck and data file (``deck.render``)."""
         return render(scene, folder, self.record)
+
+    def describe(self, row: Row, scene: Scene, inputs: Deck) -> None:
+        """Fill ``lammps_command``: the deck run by hand (``Deck.command``), heights to top.txt."""
+        row["lammps_command"] = inputs.command(self.lammps_program())
+
+    @classmethod
+    def lammps_program(cls) -> list[str]:
+        """Return the LAMMPS command of ``lammps_command``: ``lmp`` (this module's build)."""
+        return ["lmp"]
 
     def row(self, scene: Scene) -> Row:
         """Return the row with the pair style and LAMMPS' version filled in."""
@@ -198,7 +223,7 @@ class LammpsEngine(ExternalCode):
         lmp = None
         try:
             lmp = open_deck(deck, log)
-            lmp.commands_string(deck.run)
+            run_deck(lmp, deck)
             z, below = deck_heights(lmp, deck)
         except Exception as err:
             raise RuntimeError(_error_line(err, log)) from None

@@ -1,20 +1,25 @@
-"""LAMMPS decks: coefficients equal to the native law, data file and deck from the templates.
+"""LAMMPS decks: coefficients equal to the native law, the data file, the scripts' variables.
 
-Only numbers the harness computed and enumerated choices reach a deck; no text of a scene
-file is ever pasted into LAMMPS input.
+The decks are plain LAMMPS input scripts (``beadcol/lammps_inputs/*.lmp``), parameterised by
+index variables (``-var NAME VALUE``) and choosing their commands with ``if``: ``render``
+writes the data file and computes the variables; both engines run the installed script with
+them. Only numbers the harness computed and enumerated choices reach a deck; no text of a
+scene file is ever pasted into LAMMPS input.
 """
 
 from __future__ import annotations
 
 import math
+import operator
 import re
-from dataclasses import dataclass
+import shlex
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from beadcol.harness.engines.template import fill, number
+from beadcol.harness.engines.template import number
 from beadcol.harness.scene import Scene
 from beadcol.reference_solver.solver import schedule
 
@@ -81,7 +86,11 @@ def check(scene: Scene) -> dict:
 
 
 def law_words(law, style: str) -> dict:
-    """Return the deck's words for a contact law under a pair style (ValueError: it lacks it)."""
+    """Return the deck's words for a contact law under a pair style (ValueError: it lacks it).
+
+    ``normal`` (hertz or hooke), ``damping`` ("damping MODEL", "" undamped) and
+    ``classic_wall`` (a classic style's name after ``gran/``, else "").
+    """
     if style in CLASSIC:
         elastic, models = CLASSIC[style]
         if law.elastic != elastic or law.damping not in models:
@@ -89,16 +98,132 @@ def law_words(law, style: str) -> dict:
                              f"{' or '.join(models)} damping, not {law.name}")  # fmt: skip
     if law.damped and law.damping not in DAMPING:
         raise ValueError(f"LAMMPS has no damping model for the law {law.name}")
-    damping = f" damping {DAMPING[law.damping]}" if law.damped else ""
+    damping = f"damping {DAMPING[law.damping]}" if law.damped else ""
     return {"normal": law.elastic, "damping": damping,
             "classic_wall": style.removeprefix("gran/") if style in CLASSIC else ""}  # fmt: skip
 
 
+VARIABLE = re.compile(r"\$\{(\w+)\}")
+COMPARISON = re.compile(r"^\s*(\S+)\s*(==|!=|<=|>=|<|>)\s*(\S+)\s*$")
+OPERATORS = {"==": operator.eq, "!=": operator.ne, "<": operator.lt, ">": operator.gt,
+             "<=": operator.le, ">=": operator.ge}  # fmt: skip
+
+
+def substitute(text: str, variables: dict) -> str:
+    """Return text with each ``${name}`` replaced by its value, as LAMMPS substitutes it.
+
+    KeyError: an undefined variable; ValueError: another form of ``$`` (``$x``, ``$(...)``),
+    which the decks do not use.
+    """
+    if "$" in VARIABLE.sub("", text):
+        raise ValueError(f"a $ other than ${{name}} in {text!r}")
+    return VARIABLE.sub(lambda m: variables[m.group(1)], text)
+
+
+def holds(condition: str, variables: dict) -> bool:
+    """Whether an ``if`` condition of the decks holds: comparisons joined by ``&&``.
+
+    Numbers compare as numbers, other words (``==``, ``!=``) as strings, as in LAMMPS.
+    """
+    out = True
+    for part in substitute(condition, variables).split("&&"):
+        found = COMPARISON.match(part)
+        if not found:
+            raise ValueError(f"if {condition!r}: only comparisons joined by && are read")
+        a, op, b = found.groups()
+        try:
+            x, y = float(a), float(b)
+        except ValueError:
+            x, y = a, b
+        out = out and OPERATORS[op](x, y)
+    return out
+
+
+def script_lines(text: str) -> list[str]:
+    """Return a script's commands: continuation lines (``&``) joined, comments stripped."""
+    out, pending = [], ""
+    for raw in text.splitlines():
+        line = pending + raw
+        if line.rstrip().endswith("&"):
+            pending = line.rstrip()[:-1] + " "
+            continue
+        pending, quote = "", ""
+        for n, char in enumerate(line):
+            if char == "#" and not quote:
+                line = line[:n]
+                break
+            quote = "" if char == quote else (char if char in "\"'" and not quote else quote)
+        if line.strip():
+            out.append(line.rstrip())
+    return out
+
+
+def executed(text: str, variables: dict) -> tuple[str, str]:
+    """Return the set-up and the run commands a deck executes with these variables.
+
+    What ``lmp -in SCRIPT -var ...`` runs (``stage`` all): each ``if``'s commands when its
+    condition holds (``then``, ``elif``, ``else``), variables substituted; the run commands
+    follow ``label run``. The engines' record of a run (``in.lmp``); LAMMPS itself reads
+    the script.
+    """
+    known = dict(variables)
+    parts: tuple[list[str], list[str]] = ([], [])
+    stage = 0
+
+    def run(line: str) -> None:
+        nonlocal stage
+        words = shlex.split(line)
+        if words[0] == "label":
+            stage = 1 if words[1] == "run" else stage
+        elif words[0] == "if":
+            for command in chosen(words):
+                run(command)
+        elif words[0] == "jump":
+            raise ValueError(f"{line!r}: a jump outside the stages")
+        else:
+            if words[0] == "variable" and words[2] == "index":
+                known.setdefault(words[1], words[3])
+            parts[stage].append(substitute(line, known).rstrip())
+
+    def chosen(words: list[str]) -> list[str]:
+        i = 1
+        while True:
+            if words[i + 1] != "then":
+                raise ValueError(f"if {words[i]!r}: no then")
+            j = next((n for n in range(i + 2, len(words)) if words[n] in ("elif", "else")),
+                     len(words))  # fmt: skip
+            if holds(words[i], known):
+                return words[i + 2 : j]
+            if j == len(words):
+                return []
+            if words[j] == "else":
+                return words[j + 1 :]
+            i = j + 1
+
+    for line in script_lines(text):
+        run(line)
+    setup, run_part = ("".join(f"{line}\n" for line in part) for part in parts)
+    return setup, run_part
+
+
+def arguments(script: Path, variables: dict) -> list[str]:
+    """LAMMPS' command-line arguments running a script: ``-in SCRIPT -var NAME VALUE ...``.
+
+    One argument per value (a value of several words, like ``damping viscoelastic``, is
+    one value of an index variable, substituted as its words; an empty one substitutes
+    nothing).
+    """
+    out = ["-in", str(script)]
+    for name, value in variables.items():
+        out += ["-var", name, value]
+    return out
+
+
 @dataclass
 class Deck:
-    """A rendered deck: the set-up commands, the run commands, and the files written."""
+    """A deck: the script and its variables, the commands it executes, the files written."""
 
-    setup: str
+    setup: str  # the set-up commands the script executes (the record in.lmp, path)
     run: str  # one run, or a ramp's two (its end, ``ramp_end``, switches the drive's formula)
     path: Path
     data_path: Path
@@ -111,6 +236,30 @@ class Deck:
     # final heights
     first_recorded: int = 0
     drive: str = ""  # how a bead drive moves the driven bead: follow or ramp
+    script: Path = Path()  # the installed LAMMPS input script
+    variables: dict[str, str] = field(default_factory=dict)  # its -var values
+
+    def arguments(self, record: str = "", here: bool = False) -> list[str]:
+        """LAMMPS' arguments running the deck (``arguments``).
+
+        record "file": the heights written to top.txt; here: the deck's files by their names,
+        for a run in the deck's folder (else by absolute path).
+        """
+        variables = dict(self.variables)
+        if record == "file" and "file" in variables:
+            variables["file"] = "1"
+        for name in ("data_file", "record_file"):
+            if here and name in variables:
+                variables[name] = Path(variables[name]).name
+        return arguments(self.script, variables)
+
+    def command(self, program: tuple[str, ...] | list[str] = ("lmp",)) -> str:
+        """Return the shell command line running the deck by hand, heights written to top.txt.
+
+        ``program``: the LAMMPS command (an MPI launcher and its program). Run it in the
+        deck's folder: it names the deck's files there by name (and writes its log there).
+        """
+        return shlex.join([*program, *self.arguments("file", here=True)])
 
 
 def wiggle_origin(scene: Scene, dt: float) -> int:
@@ -166,12 +315,32 @@ def first_recorded(scene: Scene, n_trans: int, n_end: int) -> int:
     return n_end
 
 
+def script_variables(script: Path, values: dict) -> dict[str, str]:
+    """Return the values of the variables a script substitutes, in ``values``' order.
+
+    KeyError: one it substitutes that values lacks (``stage`` has its default, all).
+    """
+    names = set(VARIABLE.findall(script.read_text())) - {"stage"}
+    missing = sorted(names - set(values))
+    if missing:
+        raise KeyError(f"{script.name} substitutes {', '.join(missing)}, not given")
+    return {name: value for name, value in values.items() if name in names}
+
+
+def write_record(deck: Deck, what: str) -> None:
+    """Write ``deck.path`` (in.lmp): the commands the script executes, after how it was run."""
+    head = (f"# beadcol: {what}: the commands {deck.script.name} executes with its variables\n"
+            f"# (if commands resolved), a record; by hand:\n# {deck.command()}\n")  # fmt: skip
+    deck.path.write_text(head + deck.setup + (f"# --- run ---\n{deck.run}" if deck.run else ""))
+
+
 def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
-    """Write the scene's data file and deck into workdir.
+    """Write the scene's data file into workdir; the deck: its script and variables.
 
     record: "memory" (``fix vector``, read through the Python module) or "file" (``fix
     ave/time`` writing the step and 17 digits of each height into ``top.txt``, for an
     executable). Heights are recorded from ``first_recorded`` on (``Deck.first_recorded``).
+    The commands the script executes are written to ``in.lmp`` (``executed``), a record.
 
     The driven bead of an unramped bead drive follows an atom far from the column (in no
     neighbour list) turning about an axis along y by ``fix move rotate``, whose height is A
@@ -220,44 +389,35 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
     data_path.write_text("\n".join(lines) + "\n")
     below = run.separation and atoms.size > 1
     first = first_recorded(scene, n_trans, n_end)
+    coef = {k: number(v) for k, v in lammps_coefficients(scene).items()}
+    flag = {True: "1", False: "0"}
     values = {
-        "n_beads": str(col.n_beads), "scene_id": scene.scene_id, "data_file": str(data_path),
-        "mass": number(col.mass), "gravity": number(col.gravity), "dt": number(dt),
-        "amplitude": number(drv.amplitude), "omega": number(drv.omega),
-        "phase": number(drv.phase), "z_start": number(z_start), "t_ramp": number(t_ramp),
-        "s": f"(time/{number(t_ramp)})",
-        "period": number(drv.period), "wall_lo": number(-drv.amplitude),
-        "skin": number(0.2 * r), "steps": str(n_end),
-        "top_id": str(atoms.size), "below_id": str(atoms.size - 1),
-        "limit_damping": " limit_damping" if (damped and col.clip_attractive) else "",
-        "v_driver": number(-drv.amplitude * drv.omega * math.sin(drv.phase)),
-        "phase_id": str(atoms.size + 1),
+        "data_file": str(data_path), "mass": number(col.mass),
+        "granular": flag[pair_style(scene) == "granular"], **words,
+        "limit_damping": "limit_damping" if (damped and col.clip_attractive) else "", **coef,
+        # the classic wall turns gamma_n = 0 into NaN (0/0 in this LAMMPS): 1e-300 is zero force
+        "gamma_wall_classic": coef["gamma_wall"] if float(coef["gamma_wall"]) else "1e-300",
+        "wiggle_origin": str(wiggle_origin(scene, dt)) if wall else "",
+        "wall_lo": number(-drv.amplitude), "period": number(drv.period),
+        "phase_id": str(atoms.size + 1), "phase_y": phase_y,
         "drive_period": number(exact_period(drv.omega, drv.period)),
-        "phase_y": phase_y, "first_recorded": str(first),
-        "ramp_steps": str(ramp_steps), "rest_steps": str(n_end - ramp_steps),
-        "record_values": " v_ztop v_zlow" if below else " v_ztop",
-        "window_values": (" f_record_window[1] f_record_window[2]" if below
-                          else " f_record_window"),
+        "z_start": number(z_start), "ramp": flag[motion == "ramp"], "damped": flag[damped],
+        "v_driver": number(-drv.amplitude * drv.omega * math.sin(drv.phase)),
+        "ramp_steps": str(ramp_steps), "t_ramp": number(t_ramp),
+        "s": f"(time/{number(t_ramp)})", "amplitude": number(drv.amplitude),
+        "omega": number(drv.omega), "phase": number(drv.phase),
+        "gravity": number(col.gravity), "skin": number(0.2 * r), "dt": number(dt),
+        "top_id": str(atoms.size), "below": flag[below], "below_id": str(atoms.size - 1),
+        "first_recorded": str(first), "steps": str(n_end),
+        "record_values": "v_ztop v_zlow" if below else "v_ztop",
+        "window_values": "f_record_window[1] f_record_window[2]" if below else "f_record_window",
+        "file": flag[record == "file"], "record_file": str(workdir / "top.txt"),
+        "rest_steps": str(n_end - ramp_steps),
     }  # fmt: skip
-    values.update({k: number(v) for k, v in lammps_coefficients(scene).items()})
-    values.update(words)
-    # the classic wall turns gamma_n = 0 into NaN (0/0 in this LAMMPS): 1e-300 is zero force
-    values["gamma_wall_classic"] = values["gamma_wall"] if float(values["gamma_wall"]) else "1e-300"
-    if wall:
-        values["wiggle_origin"] = str(wiggle_origin(scene, dt))
-    flags = {"granular": pair_style(scene) == "granular", "damped": damped,
-             "ramp": motion == "ramp", "follow": motion == "follow", "phase": phase_atom,
-             "below": below}  # fmt: skip
-    flags["classic"] = not flags["granular"]
-    flags["memory"], flags["file"] = record == "memory", record == "file"
-    # memory: every step's heights (fix vector), from a later step through fix ave/time, or
-    # none (the engine reads the final heights)
-    flags["full"], flags["window"] = first == 0, 0 < first < n_end
-    flags["recorded"] = record == "file" or first < n_end
-    values["record_file"] = str(workdir / "top.txt")
-    text = fill(TEMPLATES / ("wall_column.lmp" if wall else "bead_column.lmp"), flags, values)
-    path = workdir / "in.lmp"
-    path.write_text(text)
-    setup, _, run_part = text.partition("# --- run ---\n")
-    return Deck(setup, run_part.strip(), path, data_path, n_end, n_trans, dt,
-                atoms.size - 1 if below else 0, first, motion)  # fmt: skip
+    script = TEMPLATES / ("wall_column.lmp" if wall else "bead_column.lmp")
+    variables = script_variables(script, values)
+    setup, run_part = executed(script.read_text(), variables)
+    deck = Deck(setup, run_part, workdir / "in.lmp", data_path, n_end, n_trans, dt,
+                atoms.size - 1 if below else 0, first, motion, script, variables)  # fmt: skip
+    write_record(deck, f"{col.n_beads} free beads, scene {scene.scene_id}")
+    return deck

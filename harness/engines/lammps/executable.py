@@ -8,11 +8,13 @@ Each is named in an engines file (``beadcol --engines FILE``, or the environment
     command = ["lmp"]                 # or ["mpirun", "--allow-run-as-root", "-np", "2", "lmp"]
     timeout_s = 600                   # optional
 
-It renders the in-process engine's templates, recording the top bead with ``fix ave/time`` to
-a file at 17 digits, runs the command (its programs resolved, ``external.resolve``) on the
-deck in its own folder, and measures the heights with the same code. Its version is read
-from the executable's own output. A name taken by a built-in or a plug-in, and a time limit
-that is not a finite number of seconds in (0, 1e7], are refused when the file is read.
+It runs the in-process engine's deck, the installed script with the scene's variables
+(``-in SCRIPT -var NAME VALUE ...``, the row's ``lammps_command``), recording the top bead
+with ``fix ave/time`` to a file at 17 digits, by the command (its programs resolved,
+``external.resolve``) in the deck's own folder, and measures the heights with the same
+code. Its version is read from the executable's own output. A name taken by a built-in or a
+plug-in, and a time limit that is not a finite number of seconds in (0, 1e7], are refused
+when the file is read.
 """
 
 from __future__ import annotations
@@ -25,18 +27,18 @@ from pathlib import Path
 
 import numpy as np
 
-from beadcol.harness.engines.external import (
+from beadcol.harness.engines.external import read_numbers
+from beadcol.harness.engines.lammps import LammpsEngine
+from beadcol.harness.engines.lammps.deck import Deck
+from beadcol.harness.engines.process import (
     TransientProbe,
     ask,
     failure,
     one_line,
     probe_cache,
-    read_numbers,
     resolve,
     run_code,
 )
-from beadcol.harness.engines.lammps import LammpsEngine
-from beadcol.harness.engines.lammps.deck import Deck
 from beadcol.harness.scene import SceneError
 
 KIND = "lammps-executable"
@@ -98,6 +100,11 @@ class LammpsExecutable(LammpsEngine):
         return resolve(cls.command)
 
     @classmethod
+    def lammps_program(cls) -> list[str]:
+        """Return the LAMMPS command of ``lammps_command``: the command line, resolved."""
+        return cls.commands()
+
+    @classmethod
     def info(cls) -> list[str]:
         """Return the command line, as given and as resolved."""
         return [f"command: {shlex.join(cls.command)}", f"runs: {cls.command_text()}"]
@@ -107,24 +114,34 @@ class LammpsExecutable(LammpsEngine):
         folder = deck.path.parent
         record = folder / "top.txt"
         record.unlink(missing_ok=True)
-        command = [*self.commands(), "-in", deck.path.name, "-log", "log.lammps"]
+        # the row's lammps_command (Deck.command), in the folder; its log is log.lammps there
+        command = [*self.commands(), *deck.arguments("file", here=True)]
         done = run_code(command, folder, self.timeout_s, "screen.txt")
         why = failure(done, "ERROR")
         if why:
             raise RuntimeError(why)
-        # fix ave/time writes the step, then the heights, from the first recorded step on
-        expected = np.arange(deck.first_recorded, deck.steps + 1)
-        values = read_numbers(record, expected.size)
-        if values.shape[0] != expected.size or not np.array_equal(values[:, 0], expected):
-            raise RuntimeError(f"recorded {values.shape[0]} samples, expected {expected.size}")
-        columns = 2 + bool(deck.below_id)
-        if values.shape[1] != columns:
-            raise RuntimeError(f"record top.txt has {values.shape[1]} columns, expected {columns}")
-        z = np.empty((deck.steps + 1, values.shape[1] - 1))
-        z[deck.first_recorded :] = values[:, 1:]
-        z[: deck.first_recorded] = values[0, 1:]
-        below = z[:, 1] if deck.below_id else None
-        return z[:, 0], below
+        return read_heights(record, deck.steps, deck.first_recorded, bool(deck.below_id))
+
+
+def read_heights(record: Path, steps: int, first: int,
+                 below: bool) -> tuple[np.ndarray, np.ndarray | None]:  # fmt: skip
+    """Return the heights (m) at steps 0..steps a deck wrote with ``file`` 1 (``top.txt``).
+
+    fix ave/time writes the step, then the top bead's height (and the one's below), from
+    step ``first`` on; the earlier samples are copies of that step's. RuntimeError: a record
+    of other steps or columns.
+    """
+    expected = np.arange(first, steps + 1)
+    values = read_numbers(record, expected.size)
+    if values.shape[0] != expected.size or not np.array_equal(values[:, 0], expected):
+        raise RuntimeError(f"recorded {values.shape[0]} samples, expected {expected.size}")
+    columns = 2 + below
+    if values.shape[1] != columns:
+        raise RuntimeError(f"record top.txt has {values.shape[1]} columns, expected {columns}")
+    z = np.empty((steps + 1, values.shape[1] - 1))
+    z[first:] = values[:, 1:]
+    z[:first] = values[0, 1:]
+    return z[:, 0], (z[:, 1] if below else None)
 
 
 def load(path: str | Path) -> dict[str, type[LammpsExecutable]]:

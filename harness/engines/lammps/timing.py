@@ -2,10 +2,10 @@
 
 ``time_run(scene, workdir, remove=())`` renders the scene's deck into ``workdir`` as the
 engine does, sets it up on a fresh instance, removes the named fixes, times the deck's run
-commands alone (wall and this thread's CPU seconds, so LAMMPS' run set-up is included, the
-deck's rendering and the instance are not) and parses the log: "Loop time", the "MPI task
-timing breakdown" (seconds and fractions per section), CPU use, neighbor-list builds, ghost
-atoms and LAMMPS' memory estimate (MiB).
+commands alone (its script's run stage; wall and this thread's CPU seconds, so LAMMPS' run
+set-up is included, the deck's rendering and the instance are not) and parses the log:
+"Loop time", the "MPI task timing breakdown" (seconds and fractions per section), CPU use,
+neighbor-list builds, ghost atoms and LAMMPS' memory estimate (MiB).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from beadcol.harness.engines.lammps import LammpsEngine, open_deck, render
+from beadcol.harness.engines.lammps import LammpsEngine, open_deck, render, run_deck
 from beadcol.harness.scene import Scene
 
 SECTIONS = ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")
@@ -112,7 +112,7 @@ def time_run(scene: Scene, workdir: Path, remove: Sequence[str] = ()) -> dict:
         for fix in fixes_to_remove(deck.setup, remove):
             lmp.command(f"unfix {fix}")
         start, cpu = time.perf_counter(), time.thread_time()
-        lmp.commands_string(deck.run)
+        run_deck(lmp, deck)
         seconds, cpu = time.perf_counter() - start, time.thread_time() - cpu
         z_top = float(lmp.extract_variable("ztop"))
     finally:
