@@ -14,6 +14,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 import pandas as pd
 
+from beadcol.harness.engines.columns import COLUMN_TYPES, COLUMNS, DEFAULTS, SOURCED
 from beadcol.harness.scene import OptionSection, Scene
 from beadcol.reference_solver import linear
 
@@ -22,30 +23,9 @@ from beadcol.reference_solver import linear
 # "continuum": the continuum limit N -> infinity of the linear column.
 MODELS = ("discrete", "linear", "continuum")
 
-# The result columns every engine fills, in this order; an engine's own columns follow.
-COLUMNS = [
-    "scene_id", "engine", "status", "message", "n_beads", "drive_kind", "amplitude", "omega",
-    "Omega", "b", "Gamma", "dt", "steps", "reciprocal_response", "response_phase",
-    "response_spread", "separated", "wall_time_s", "engine_version", "separation_time",
-    "dt_bound", "clip_attractive", "length_convention", "model", "scheme", "window", "source",
-    "versions", "contact_law", "tolerance", "error_estimate", "error_step", "error_window",
-    "error_method", "error_phase", "error_transient", "top_height", "linear_strain",
-    "linear_force_ratio", "linear_reciprocal_response", "ramp_periods", "transient_periods",
-    "periods", "twin_engine", "twin_reciprocal_response", "twin_response_phase",
-    "lammps_command",
-]  # fmt: skip
-# The type of each column in a stored row (floats may be NaN; JSON gives ints for whole floats).
-COLUMN_TYPES: dict[str, type | tuple[type, ...]] = {
-    **dict.fromkeys(["scene_id", "engine", "status", "message", "drive_kind", "engine_version",
-                     "length_convention", "model", "scheme", "window", "source", "versions",
-                     "contact_law", "lammps_command"],
-                    str),
-    **dict.fromkeys(["n_beads", "steps"], int),
-    **dict.fromkeys(["amplitude", "omega", "Omega", "b", "Gamma", "dt", "reciprocal_response",
-                     "response_phase", "response_spread", "wall_time_s", "separation_time",
-                     "dt_bound"], (int, float)),
-    **dict.fromkeys(["separated", "clip_attractive"], bool),
-}  # fmt: skip
+# The result columns every engine fills, in this order (an engine's own columns follow),
+# their types in a stored row and their values before the engine measures: one table,
+# data/columns.toml (``columns``).
 STATUSES = ("ok", "unsteady", "failed")  # unsteady: measured, not steady (``accuracy``)
 REGIME = ("linear_strain", "linear_force_ratio", "linear_reciprocal_response")
 PACKAGES = ("beadcol", "numpy", "numba", "scipy", "pandas")
@@ -166,27 +146,28 @@ class Engine:
 
 
 def base_row(scene: Scene, engine: str, model: str = "", scheme: str = "") -> Row:
-    """Every column of ``COLUMNS``: the scene's values, NaN or empty for what is measured."""
+    """Every column of ``COLUMNS``: the scene's values, NaN, 0 or empty for what is measured.
+
+    The defaults are the table's (``columns.DEFAULTS``), the rest ``_sourced``.
+    """
+    values = _sourced(scene, engine, model, scheme)
+    return {c: values[c] if c in SOURCED else DEFAULTS[c] for c in COLUMNS}
+
+
+def _sourced(scene: Scene, engine: str, model: str, scheme: str) -> Row:
+    """Return the columns ``columns.SOURCED`` marks: the scene's, the engine's, the host's."""
     col, drv = scene.column, scene.drive
     return {
-        "scene_id": scene.scene_id, "engine": engine, "status": "ok", "message": "",
-        "n_beads": col.n_beads, "drive_kind": drv.kind, "amplitude": drv.amplitude,
-        "omega": drv.omega, "Omega": scene.Omega, "b": col.b, "Gamma": scene.Gamma,
-        "dt": math.nan, "steps": 0, "reciprocal_response": math.nan,
-        "response_phase": math.nan, "response_spread": math.nan, "separated": False,
-        "wall_time_s": 0.0, "engine_version": "", "separation_time": math.nan,
-        "dt_bound": math.nan, "clip_attractive": col.clip_attractive,
-        "length_convention": col.length_convention, "model": model, "scheme": scheme,
-        "window": scene.run.window, "source": scene.source, "versions": package_versions(),
-        "contact_law": col.contact_law.name,
-        "tolerance": scene.run.tolerance or math.nan, "error_estimate": math.nan,
-        "error_step": math.nan, "error_window": math.nan, "error_method": "",
-        "error_phase": math.nan, "error_transient": math.nan,
+        "scene_id": scene.scene_id, "engine": engine, "n_beads": col.n_beads,
+        "drive_kind": drv.kind, "amplitude": drv.amplitude, "omega": drv.omega,
+        "Omega": scene.Omega, "b": col.b, "Gamma": scene.Gamma,
+        "clip_attractive": col.clip_attractive, "length_convention": col.length_convention,
+        "model": model, "scheme": scheme, "window": scene.run.window, "source": scene.source,
+        "versions": package_versions(), "contact_law": col.contact_law.name,
+        "tolerance": scene.run.tolerance or math.nan,
         "top_height": float(col.rest_heights(drv.kind)[-1]),
         **_regime(scene), "ramp_periods": drv.ramp_periods,
         "transient_periods": scene.run.transient_periods, "periods": scene.run.periods,
-        "twin_engine": "", "twin_reciprocal_response": math.nan,
-        "twin_response_phase": math.nan, "lammps_command": "",
     }  # fmt: skip
 
 

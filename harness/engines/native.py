@@ -3,25 +3,30 @@
 from __future__ import annotations
 
 import time
+from dataclasses import fields
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from beadcol.harness.engines import schemes
-from beadcol.harness.engines.base import Engine, Outcome
+from beadcol.harness.engines.base import COLUMNS, Engine, Outcome
 from beadcol.harness.engines.twin import error_columns
 from beadcol.harness.progress import step_bar
 from beadcol.harness.scene import Scene
 from beadcol.reference_solver import accuracy, kernels
 from beadcol.reference_solver.collision import collide
 from beadcol.reference_solver.response import new_accumulator
-from beadcol.reference_solver.solver import CHUNK_BEAD_STEPS, ColumnState, schedule, simulate
+from beadcol.reference_solver.solver import (
+    CHUNK_BEAD_STEPS,
+    ColumnState,
+    Result,
+    schedule,
+    simulate,
+)
 
-MEASURED = (
-    "status", "message", "dt", "dt_bound", "steps", "reciprocal_response", "response_phase",
-    "response_spread", "separated", "separation_time", "wall_time_s",
-)  # fmt: skip
+# The columns a run's solver.Result gives (every field but the trajectory), in its order.
+MEASURED = tuple(f.name for f in fields(Result) if f.name in COLUMNS)
 
 
 class NativeEngine(Engine):
