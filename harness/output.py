@@ -10,8 +10,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from beadcol.harness.reader import InputError
 
-class OutputError(ValueError):
+
+class OutputError(InputError):
     """An output path that cannot be written; str() is the one-line message."""
 
 

@@ -1,7 +1,7 @@
 """Reading input files: TOML, typed keys, and errors that name the file and the key.
 
 Every bad input (a scene, campaign, study or engines file, an engine's name, a results
-folder) is a :class:`SceneError` whose text is one line naming the file and the key: the
+folder) is an :class:`InputError` whose text is one line naming the file and the key: the
 command line prints it and exits with status 2.
 """
 
@@ -15,8 +15,8 @@ from typing import NoReturn
 MAX_FILE_BYTES = 1_000_000
 
 
-class SceneError(ValueError):
-    """Bad scene input; str() is the one-line message for the user, key the dotted key."""
+class InputError(ValueError):
+    """Bad input of any kind; str() is the one-line message for the user, key the dotted key."""
 
     def __init__(self, message: str, key: str = ""):
         super().__init__(message)
@@ -38,7 +38,7 @@ class Reader:
     def fail(self, key: str, what: str) -> NoReturn:
         """Raise the error of a key ('': the section): file, dotted key, what is wrong."""
         name = f"{self.section}.{key}" if key else f"[{self.section}]"
-        raise SceneError(f"{self.source}: {name}: {what}", name)
+        raise InputError(f"{self.source}: {name}: {what}", name)
 
     def has(self, key: str) -> bool:
         """Whether the section gives the key."""
@@ -110,38 +110,38 @@ def parse_override(text: str, source: str = "--set") -> tuple[str, str, object]:
     path, sep, raw = text.partition("=")
     section, dot, key = path.strip().partition(".")
     if not sep or not dot or not section or not key:
-        raise SceneError(f"{source}: {text!r}: expected section.key=value")
+        raise InputError(f"{source}: {text!r}: expected section.key=value")
     raw = raw.strip()
     if any(c in text for c in "\n\r\x00"):
-        raise SceneError(f"{source}: {text!r}: must be one line")
+        raise InputError(f"{source}: {text!r}: must be one line")
     try:
         parsed = tomllib.loads(f"v = {raw}")
     except tomllib.TOMLDecodeError:
         parsed = {"v": raw}
     if list(parsed) != ["v"]:
-        raise SceneError(f"{source}: {text!r}: holds more than one TOML value")
+        raise InputError(f"{source}: {text!r}: holds more than one TOML value")
     return section, key.strip(), parsed["v"]
 
 
 def read_toml(path: str | Path, source: str | None = None) -> dict:
-    """Read a TOML file as nested dicts; SceneError (naming the file) when it cannot."""
+    """Read a TOML file as nested dicts; InputError (naming the file) when it cannot."""
     source = str(path) if source is None else source
     if "\x00" in str(path):
-        raise SceneError(f"{source!r}: not a file name (a NUL byte)")
+        raise InputError(f"{source!r}: not a file name (a NUL byte)")
     path = Path(path)
     try:
         if path.exists() and not path.is_file():  # a folder, a FIFO, a device: never read
-            raise SceneError(f"{source}: not a regular file")
+            raise InputError(f"{source}: not a regular file")
         if path.exists() and path.stat().st_size > MAX_FILE_BYTES:
-            raise SceneError(f"{source}: larger than {MAX_FILE_BYTES} bytes: not a scene file")
+            raise InputError(f"{source}: larger than {MAX_FILE_BYTES} bytes: not a scene file")
         return tomllib.loads(path.read_bytes().decode("utf-8"))
-    except SceneError:
+    except InputError:
         raise
     except FileNotFoundError:
-        raise SceneError(f"{source}: no such file") from None
+        raise InputError(f"{source}: no such file") from None
     except OSError as err:
-        raise SceneError(f"{source}: cannot read: {err.strerror}") from None
+        raise InputError(f"{source}: cannot read: {err.strerror}") from None
     except UnicodeDecodeError:
-        raise SceneError(f"{source}: not UTF-8 text") from None
+        raise InputError(f"{source}: not UTF-8 text") from None
     except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"{source}: not valid TOML: {err}") from None
+        raise InputError(f"{source}: not valid TOML: {err}") from None

@@ -1,6 +1,6 @@
 """Scene files (TOML): loading, ``--set`` overrides, validation and resolution to SI numbers.
 
-Every error is a :class:`reader.SceneError` whose text is one line naming the file and the key.
+Every error is a :class:`reader.InputError` whose text is one line naming the file and the key.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from beadcol.harness.contact import CONTACT_KEYS, contact_column, contact_key
-from beadcol.harness.reader import Reader, SceneError, parse_override, read_toml
+from beadcol.harness.reader import InputError, Reader, parse_override, read_toml
 from beadcol.reference_solver import params
 from beadcol.reference_solver.params import Column, Drive
 from beadcol.reference_solver.response import WINDOWS
@@ -120,10 +120,10 @@ def apply_setting(data: dict, key: str, value, source: str, replace_forms: bool 
     section, _, name = key.partition(".")
     options = {s.section: set(s.defaults) for s in sections}
     if name not in KEYS.get(section, options.get(section, set())):
-        raise SceneError(f"{source}: {key}: unknown key", key)
+        raise InputError(f"{source}: {key}: unknown key", key)
     table = data.setdefault(section, {})
     if not isinstance(table, dict):
-        raise SceneError(f"{source}: [{section}] is not a table", key)
+        raise InputError(f"{source}: [{section}] is not a table", key)
     if replace_forms:
         for forms in ALTERNATIVES:
             if name in forms:
@@ -150,17 +150,17 @@ def load_scene(
         dotted = f"{section}.{key}"
         for other in _other_forms(section, key):
             if other in given:
-                raise SceneError(f"--set {text}: {dotted}: given with --set {given[other]} "
+                raise InputError(f"--set {text}: {dotted}: given with --set {given[other]} "
                                  "(two forms of one quantity)", dotted)  # fmt: skip
         apply_setting(data, dotted, value, f"--set {text}", replace_forms=True,
                       sections=sections)  # fmt: skip
         given[dotted] = text
     try:
         return scene_from_dict(data, source, sections)
-    except SceneError as err:
+    except InputError as err:
         if err.key in given:  # the bad value came from the command line
             message = str(err).replace(f"{source}: ", f"--set {given[err.key]}: ", 1)
-            raise SceneError(message, err.key) from None
+            raise InputError(message, err.key) from None
         raise
 
 
@@ -182,10 +182,10 @@ def scene_from_dict(data: dict, source: str = "<scene>",
     for section in data:
         if section not in KEYS and section not in by_name:
             allowed = ", ".join([*KEYS, *by_name])
-            raise SceneError(f"{source}: [{section}]: unknown section (allowed: {allowed})")
+            raise InputError(f"{source}: [{section}]: unknown section (allowed: {allowed})")
     for section in REQUIRED_SECTIONS:
         if section not in data:
-            raise SceneError(f"{source}: [{section}]: missing section")
+            raise InputError(f"{source}: [{section}]: missing section")
     col = Reader(source, "column", data["column"], KEYS["column"])
     drv = Reader(source, "drive", data["drive"], KEYS["drive"])
     run = Reader(source, "run", data.get("run", {}), KEYS["run"])

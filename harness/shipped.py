@@ -7,7 +7,7 @@ import shutil
 from importlib import resources
 from pathlib import Path
 
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 
 DATA = Path(str(resources.files("beadcol.harness") / "data"))
 KINDS = {"scene": ("scenes", ".toml"), "campaign": ("campaigns", ".toml"),
@@ -36,13 +36,13 @@ def locate(kind: str, text: str, folder: Path | None = None) -> tuple[Path, str]
     its name (so that results hold no path of the installation).
     """
     if "\x00" in text:
-        raise SceneError(f"{text!r}: not a file name (a NUL byte)")
+        raise InputError(f"{text!r}: not a file name (a NUL byte)")
     path = Path(text) if folder is None else Path(folder) / text
     if path.exists():  # a file (read_toml refuses what is not a regular file)
         return path, text if folder is None else str(path)
     found = shipped_path(kind, text)
     if found is None:
-        raise SceneError(
+        raise InputError(
             f"{text}: no such file, nor a shipped {kind} (shipped: {', '.join(names(kind))})"
         )
     return found, text
@@ -55,9 +55,9 @@ def copy(name: str, folder: Path) -> Path:
         if found is not None:
             target = Path(folder) / found.name
             if target.exists():
-                raise SceneError(f"{target}: exists; not overwritten")
+                raise InputError(f"{target}: exists; not overwritten")
             Path(folder).mkdir(parents=True, exist_ok=True)
             shutil.copyfile(found, target)
             return target
     every = ", ".join(n for kind in KINDS for n in names(kind))
-    raise SceneError(f"{name}: not a shipped scene, campaign or baseline (shipped: {every})")
+    raise InputError(f"{name}: not a shipped scene, campaign or baseline (shipped: {every})")

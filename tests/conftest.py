@@ -134,7 +134,7 @@ def _executable(name: str):
 
 
 def _kratos() -> str:
-    from beadcol.harness.engines.kratos import KratosEngine
+    from beadcol.harness.engines.kratos.engine import KratosEngine
 
     return KratosEngine.unavailable()
 

@@ -12,7 +12,7 @@ import math
 import pytest
 
 from beadcol.harness.engines import run_engine, scene_from_dict
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 from beadcol.reference_solver.solver import Run, simulate, time_step
 
 # The small damped column: N = 8, b = 0.05, Omega = 1, Gamma = 0.01, L = 0.04 m,
@@ -202,7 +202,7 @@ def test_frequency_domain_rows_carry_no_step_estimate():
     ],
 )
 def test_a_bad_tolerance_names_the_field(run, message):
-    with pytest.raises(SceneError, match=message):
+    with pytest.raises(InputError, match=message):
         _scene(PAPER_30, **run)
 
 

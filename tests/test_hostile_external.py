@@ -180,7 +180,7 @@ def test_probe_killed_by_a_signal_is_retried_and_never_cached(tmp_path, monkeypa
     likewise)."""
     from beadcol.harness.campaigns.store import versions
     from beadcol.harness.engines import process as external
-    from beadcol.harness.engines.liggghts import LiggghtsEngine, _probe
+    from beadcol.harness.engines.liggghts.engine import LiggghtsEngine, _probe
 
     monkeypatch.setattr(external, "PROBE_TIMEOUT_S", 1.0)
     calls, kills = tmp_path / "calls", tmp_path / "kills"

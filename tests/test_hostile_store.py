@@ -574,7 +574,7 @@ def test_fuzz_store_entries_never_hang_and_refuse_links(tmp_path_factory, kinds)
     opens a FIFO or a socket, and the folder is refused when any entry is a link."""
     from beadcol.harness.campaigns.campaign import load_campaign
     from beadcol.harness.campaigns.store import Store
-    from beadcol.harness.scene import SceneError
+    from beadcol.harness.reader import InputError
 
     root = tmp_path_factory.mktemp("fuzz")
     campaign = load_campaign(write(root / "fast.toml", FAST))
@@ -609,7 +609,7 @@ def test_fuzz_store_entries_never_hang_and_refuse_links(tmp_path_factory, kinds)
     signal.alarm(20)
     try:
         if links:
-            with pytest.raises(SceneError, match="symbolic link"):
+            with pytest.raises(InputError, match="symbolic link"):
                 store.check(campaign)
         else:
             store.check(campaign)
@@ -636,13 +636,13 @@ JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_
 @given(value=JSON)
 def test_fuzz_versions_json_shapes_are_read_or_one_line(tmp_path_factory, value):
     from beadcol.harness.campaigns.store import read_versions
-    from beadcol.harness.scene import SceneError
+    from beadcol.harness.reader import InputError
 
     path = tmp_path_factory.mktemp("v") / "versions.json"
     path.write_text(json.dumps(value))
     try:
         made, message = read_versions(path), ""
-    except SceneError as err:
+    except InputError as err:
         made, message = {}, str(err)
     if message:
         assert message.startswith(f"{path}: ")
@@ -668,7 +668,7 @@ def test_fuzz_set_and_axis_over_one_quantity_are_refused(tmp_path_factory, data)
     """[set] and [[axis]] over random forms of four quantities: refused exactly when a set
     entry's quantity is swept, with one line naming both keys."""
     from beadcol.harness.campaigns.campaign import load_campaign
-    from beadcol.harness.scene import SceneError
+    from beadcol.harness.reader import InputError
 
     names = sorted(QUANTITIES)
     swept = data.draw(st.lists(st.sampled_from(names), max_size=2, unique=True))
@@ -691,7 +691,7 @@ def test_fuzz_set_and_axis_over_one_quantity_are_refused(tmp_path_factory, data)
     try:
         load_campaign(path)
         message = ""
-    except SceneError as err:
+    except InputError as err:
         message = str(err)
     if not clash:  # accepted, or another refusal (an invalid point): not this rule's
         assert "sweeps" not in message, message

@@ -20,7 +20,8 @@ from test_sweep import beadcol
 
 from beadcol.harness import engines
 from beadcol.harness.engines.external import measure_heights
-from beadcol.harness.engines.kratos import KratosEngine, inputs
+from beadcol.harness.engines.kratos import inputs
+from beadcol.harness.engines.kratos.engine import KratosEngine
 from beadcol.reference_solver.solver import schedule
 
 pytestmark = pytest.mark.code("kratos")
@@ -196,7 +197,7 @@ def test_a_time_out_is_a_failed_row(tmp_path):
 
 
 def test_kratos_absent_is_unavailable_and_a_failed_row(tmp_path, monkeypatch):
-    import beadcol.harness.engines.kratos as kratos
+    import beadcol.harness.engines.kratos.engine as kratos
 
     monkeypatch.setattr(kratos, "DISTRIBUTIONS", ("KratosMultiphysics", "NoSuchKratosApp"))
     kratos._probe.cache_clear()

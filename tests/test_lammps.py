@@ -7,9 +7,10 @@ import shutil
 import numpy as np
 import pytest
 
-import beadcol.harness.engines.lammps as lammps_engine
+import beadcol.harness.engines.lammps.engine as lammps_engine
+import beadcol.harness.engines.lammps.library as lammps_library
 from beadcol.harness.engines import run_engine, scene_from_dict
-from beadcol.harness.engines.lammps import deck as decks
+from beadcol.harness.engines.lammps import inputs as decks
 from beadcol.harness.engines.lammps import timing
 from beadcol.reference_solver import driver, kernels
 from beadcol.reference_solver.solver import schedule
@@ -32,8 +33,8 @@ def scene(kind="bead", pair_style="granular", n_beads=10, b=0.0, clip=False, per
 
 def lammps_contact_force(sc, workdir, overlap, approach_speed):
     """LAMMPS' normal force (N) on the top bead of a one-bead deck at overlap and speed."""
-    deck = lammps_engine.render(sc, workdir)
-    lmp = lammps_engine.open_deck(deck, workdir / "log.lammps")
+    deck = decks.render(sc, workdir)
+    lmp = lammps_library.open_deck(deck, workdir / "log.lammps")
     try:
         r = sc.column.radius
         wall = sc.drive.kind == "wall"
@@ -128,7 +129,7 @@ def test_paper_scene_response_agrees_to_1e_6(tmp_path):
     native, _ = run_engine("native", sc, tmp_path)
     lmp, _ = run_engine("lammps", sc, tmp_path)
     assert lmp["status"] == "ok", lmp["message"]
-    assert lmp["lammps_version"] == lmp["engine_version"] == lammps_engine.check_lammps()
+    assert lmp["lammps_version"] == lmp["engine_version"] == lammps_library.check_lammps()
     assert abs(lmp["reciprocal_response"] / native["reciprocal_response"] - 1) < 1e-6
     assert abs(lmp["response_phase"] - native["response_phase"]) < 1e-6
 
@@ -245,14 +246,14 @@ def test_ramped_bead_drive_is_the_native_drive_then_follows(tmp_path, b, phase, 
     assert "fix             drive_phase phase move rotate" in text
     assert deck.data_path.read_text().splitlines()[2] == "12 atoms"
     drv = sc.drive
-    lmp = lammps_engine.open_deck(deck, tmp_path / "log.lammps")
+    lmp = lammps_library.open_deck(deck, tmp_path / "log.lammps")
     try:  # the driven bead's height and velocity at every step
         lmp.commands_string(
             "variable zd equal z[1]\nvariable vd equal vz[1]\nfix driven all vector 1 v_zd v_vd\n"
             "variable zds vector f_driven[1]\nvariable vds vector f_driven[2]"
         )
         lmp.commands_string(deck.run)
-        z, v = (lammps_engine.recorded(lmp, name, deck.steps + 1) for name in ("zds", "vds"))
+        z, v = (lammps_library.recorded(lmp, name, deck.steps + 1) for name in ("zds", "vds"))
     finally:
         lmp.close()
     steps = np.arange(deck.steps + 1)

@@ -169,7 +169,7 @@ def test_debian_lmp_records_the_window_or_every_step(tmp_path, engines_file, kin
     import numpy as np
 
     from beadcol.harness.engines import run_engine, scene_from_dict
-    from beadcol.harness.engines.lammps.executable import load
+    from beadcol.harness.engines.registry import read_engines_file
 
     sc = scene_from_dict({
         "column": {"n_beads": 3, "length": 1.5, "kappa": 2000.0, "b": 0.3, "density": 2500.0},
@@ -177,7 +177,7 @@ def test_debian_lmp_records_the_window_or_every_step(tmp_path, engines_file, kin
         "run": {"transient_periods": 1, "periods": 4, "steady": False},
         "measure": {"trajectory": trajectory},
     })  # fmt: skip
-    engine = load(engines_file)["lmp"]()
+    engine = read_engines_file(engines_file)["lmp"]()
     deck = engine.write(sc, tmp_path / "deck")
     first = 0 if trajectory else deck.first_measured
     assert deck.first_recorded == first

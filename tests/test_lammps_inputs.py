@@ -14,10 +14,10 @@ from pathlib import Path
 
 import pytest
 
-import beadcol.harness.engines.lammps as lammps_engine
+import beadcol.harness.engines.lammps.library as lammps_library
 from beadcol.harness.engines import run_engine, scene_from_dict
 from beadcol.harness.engines.external import measure_heights
-from beadcol.harness.engines.lammps import deck as decks
+from beadcol.harness.engines.lammps import inputs as decks
 from beadcol.harness.engines.lammps.executable import read_heights
 
 SCRIPTS = sorted(p.name for p in resources.files("beadcol.lammps_inputs").iterdir()
@@ -67,11 +67,10 @@ def test_lammps_command_reproduces_the_row(tmp_path):
     row, _ = run_engine("lammps", sc, tmp_path)
     assert row["status"] == "ok", row["message"]
     command = shlex.split(row["lammps_command"])
-    assert command[:2] == ["lmp", "-in"]
-    assert Path(command[2]) == Path(str(resources.files("beadcol.lammps_inputs"))) / (
-        "bead_column.lmp"
-    )
+    assert command[:3] == ["lmp", "-in", "bead_column.lmp"]
     folder = tmp_path / f"lammps_{sc.scene_id}"
+    shipped = Path(str(resources.files("beadcol.lammps_inputs"))) / "bead_column.lmp"
+    assert (folder / command[2]).read_bytes() == shipped.read_bytes()  # the shipped script
     record = folder / "top.txt"
     assert not record.exists()  # the module kept the heights in memory
     done = subprocess.run([WHEEL_LMP, *command[1:]], cwd=folder, capture_output=True,
@@ -100,10 +99,10 @@ def test_record_is_what_lammps_executes(tmp_path, kind, pair_style, b, drive):
     sc = scene(kind, n_beads=3, b=b, pair_style=pair_style, **drive)
     deck = decks.render(sc, tmp_path / "deck")
     log = tmp_path / "log.lammps"
-    lmp = lammps_engine.open_deck(deck, log)
+    lmp = lammps_library.open_deck(deck, log)
     try:
         fixes = {f for f in lmp.available_ids("fix") if not f.startswith("NEIGH_HISTORY")}
-        lammps_engine.run_deck(lmp, deck)
+        lammps_library.run_deck(lmp, deck)
     finally:
         lmp.close()
     echoed = {" ".join(ln.split()) for ln in log.read_text().splitlines()}

@@ -15,7 +15,7 @@ import pytest
 from test_laws_lammps import scene
 
 from beadcol.harness.engines import run_engine
-from beadcol.harness.engines.liggghts import LiggghtsEngine
+from beadcol.harness.engines.liggghts.engine import LiggghtsEngine
 
 pytestmark = pytest.mark.code("liggghts")
 
@@ -124,7 +124,7 @@ def test_hard_glass_beads_need_and_get_hard_particles(tmp_path):
 
 def test_undamped_restitution_is_one_not_a_damping_error():
     """981d7bc: e = 1 said 'cannot damp this much (beta = -0 >= 1)'."""
-    from beadcol.harness.engines.liggghts import _restitution_for
+    from beadcol.harness.engines.liggghts.inputs import _restitution_for
 
     assert _restitution_for(0.0, 1e6, 1e-3) == 1.0
     with pytest.raises(ValueError, match="negative damping"):

@@ -10,11 +10,11 @@ from matplotlib.image import imread
 from beadcol.harness.campaigns.campaign import load_campaign
 from beadcol.harness.campaigns.sweep import sweep
 from beadcol.harness.engines.tolerance import TOLERANCES
+from beadcol.harness.reader import InputError
 from beadcol.harness.report import report
 from beadcol.harness.report.agreement import agreement, wrap_phase
 from beadcol.harness.report.figures import discrete_reciprocal_response
 from beadcol.harness.report.tables import FINITE_AMPLITUDE, regime
-from beadcol.harness.scene import SceneError
 from beadcol.harness.shipped import shipped_path
 from beadcol.reference_solver import theory
 
@@ -208,10 +208,10 @@ def test_single_omega_absent_engines_and_failures(tmp_path):
 
 
 def test_folder_without_results_is_bad_input(tmp_path):
-    with pytest.raises(SceneError, match="results.csv: missing"):
+    with pytest.raises(InputError, match="results.csv: missing"):
         report(tmp_path)
     (tmp_path / "results.csv").write_text("")
-    with pytest.raises(SceneError, match="not a results table"):
+    with pytest.raises(InputError, match="not a results table"):
         report(tmp_path)
 
 

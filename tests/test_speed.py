@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import beadcol.harness.engines.lammps as lammps_engine
+import beadcol.harness.engines.lammps.engine as lammps_engine
+import beadcol.harness.engines.lammps.library as lammps_library
 from beadcol.harness import engines
 from beadcol.harness.engines.lammps import timing
 from beadcol.harness.studies import STUDIES
@@ -26,8 +27,8 @@ def study() -> speed.SpeedStudy:
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     try:
-        lammps_engine.check_lammps()
-    except lammps_engine.LammpsUnavailable as err:
+        lammps_library.check_lammps()
+    except lammps_library.LammpsUnavailable as err:
         pytest.skip(str(err))
     out = tmp_path_factory.mktemp("speed")
     return out, STUDIES["speed"].run(out, quick=True, progress=False).tables

@@ -18,10 +18,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-import beadcol.harness.engines.lammps as lammps_engine
+import beadcol.harness.engines.lammps.library as lammps_library
 from beadcol.harness import engines
 from beadcol.harness.engines import run_engine, scene_from_dict
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 from beadcol.harness.studies import STUDIES
 from beadcol.harness.studies.stability import judge, runner
 from beadcol.harness.studies.stability import scenes as stability
@@ -32,8 +32,8 @@ STATUSES = {"ok", "failed", "refused", "skipped"}
 
 def _lammps_missing() -> str:
     try:
-        lammps_engine.check_lammps()
-    except (lammps_engine.LammpsUnavailable, OSError) as err:
+        lammps_library.check_lammps()
+    except (lammps_library.LammpsUnavailable, OSError) as err:
         return str(err)
     return ""
 
@@ -110,7 +110,7 @@ def test_scene_files_are_all_read_and_valid(scenes):
                 continue
             try:
                 scene_from_dict(data, sc.name)
-            except SceneError:
+            except InputError:
                 refused.add(sc.name)
     # the scenes the scene validation refuses on purpose (their rows say why)
     assert refused == {"large column, damped", "strong drive on the paper column",
@@ -125,11 +125,11 @@ def test_a_bad_scene_file_names_the_file_and_the_key(tmp_path):
         text = "\n".join(ln for ln in good.splitlines() if not ln.startswith(key)) + "\n"
         path = tmp_path / f"bad_{key}.toml"
         path.write_text(extra + text)
-        with pytest.raises(SceneError, match=f"bad_{key}.toml: {key}"):
+        with pytest.raises(InputError, match=f"bad_{key}.toml: {key}"):
             stability.read_scene(path)
     path = tmp_path / "bad_set.toml"
     path.write_text(good + '\n[set]\n"column.colour" = 1\n')
-    with pytest.raises(SceneError, match="column.colour"):
+    with pytest.raises(InputError, match="column.colour"):
         stability.read_scene(path)
 
 

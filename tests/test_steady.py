@@ -14,8 +14,8 @@ import math
 import pytest
 
 from beadcol.harness.engines import run_engine, scene_from_dict
+from beadcol.harness.reader import InputError
 from beadcol.harness.report.agreement import agreement
-from beadcol.harness.scene import SceneError
 from beadcol.reference_solver.accuracy import STEADY
 
 GLASS = {  # crosscode's scene at one frequency
@@ -70,7 +70,7 @@ def test_steady_false_keeps_the_scenes_transient_and_reports_its_change():
     ("yes", "run.steady: must be a number"),
 ])  # fmt: skip
 def test_a_bad_steady_names_the_field(value, message):
-    with pytest.raises(SceneError, match=message):
+    with pytest.raises(InputError, match=message):
         _scene(GLASS, steady=value)
 
 

@@ -11,7 +11,7 @@ import pytest
 from beadcol.harness import cli
 from beadcol.harness.engines import get
 from beadcol.harness.progress import ENV
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 from beadcol.harness.studies import STUDIES, files
 from beadcol.harness.studies.study import Key, validate
 
@@ -85,5 +85,5 @@ def test_validate_names_the_path_of_a_wrong_value():
              "f.toml: t[1].x: no": {"n": 1, "t": [{"x": -1}]},
              "f.toml: t[1].x: must be a number": {"n": 1, "t": [{"x": "a"}]}}  # fmt: skip
     for message, table in wrong.items():
-        with pytest.raises(SceneError, match=re.escape(message)):
+        with pytest.raises(InputError, match=re.escape(message)):
             validate(table, keys, "f.toml")

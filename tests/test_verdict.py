@@ -15,8 +15,8 @@ from junitparser import Failure, JUnitXml, Skipped
 from beadcol.harness import shipped
 from beadcol.harness.campaigns.campaign import load_campaign
 from beadcol.harness.engines.tolerance import EPS, ROUNDOFF_SAFETY
+from beadcol.harness.reader import InputError
 from beadcol.harness.report.agreement import pair_agreement
-from beadcol.harness.scene import SceneError
 
 TESTS = Path(__file__).parent
 REPO = TESTS.parent
@@ -176,8 +176,8 @@ def test_references_gate_only_in_their_regime():
 def test_verdict_gating_is_validated(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text(campaign_text("c", ["native"], '\n[verdict]\ngating = ["roundoff"]\n'))
-    with pytest.raises(SceneError, match=r"c.toml: verdict.gating: must be a list of classes"):
+    with pytest.raises(InputError, match=r"c.toml: verdict.gating: must be a list of classes"):
         load_campaign(path)
     path.write_text(campaign_text("c", ["native"], "\n[verdict]\ngate = []\n"))
-    with pytest.raises(SceneError, match=r"verdict.gate: unknown key"):
+    with pytest.raises(InputError, match=r"verdict.gate: unknown key"):
         load_campaign(path)

@@ -29,7 +29,7 @@ import pytest
 from beadcol.harness.engines import Engine, get, register
 from beadcol.harness.engines import registry as engine_registry
 from beadcol.harness.engines.native import NativeEngine
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 from beadcol.harness.studies import STUDIES, files
 from beadcol.harness.studies import workprecision as wp
 
@@ -207,5 +207,5 @@ def test_richardson_recovers_a_known_limit():
 
 
 def test_unknown_engine_is_refused():
-    with pytest.raises(SceneError, match="engines: no engine 'no-such-engine'"):
+    with pytest.raises(InputError, match="engines: no engine 'no-such-engine'"):
         wp.left_out(["no-such-engine"], study().scene)

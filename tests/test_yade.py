@@ -18,8 +18,8 @@ import pytest
 
 from beadcol.harness.engines import run_engine, scene_from_dict
 from beadcol.harness.engines.schemes import EULER as SCHEME
-from beadcol.harness.engines.yade import YadeEngine, _probe
-from beadcol.harness.engines.yade.script import Script
+from beadcol.harness.engines.yade.engine import YadeEngine, _probe
+from beadcol.harness.engines.yade.inputs import Script
 from beadcol.reference_solver.response import response_from_samples
 from beadcol.reference_solver.solver import schedule
 

@@ -20,7 +20,7 @@ from beadcol.harness.engines.tolerance import RELATIONS
 from beadcol.harness.progress import bars_allowed
 from beadcol.harness.scene import (
     ALTERNATIVES,
-    SceneError,
+    InputError,
     apply_setting,
     read_toml,
     scene_from_dict,
@@ -65,7 +65,7 @@ class Campaign:
 
 
 def _fail(source: str, where: str, what: str):
-    raise SceneError(f"{source}: {where}: {what}")
+    raise InputError(f"{source}: {where}: {what}")
 
 
 def _axis_values(source: str, i: int, axis: dict) -> tuple[str, list]:
@@ -195,8 +195,8 @@ def load_campaign(path: str | Path, engines: list[str] | None = None) -> Campaig
     try:
         base_path, base_source = locate("scene", head["scene"], Path(path).parent)
         base = read_toml(base_path, base_source)
-    except SceneError as err:
-        raise SceneError(f"{source}: campaign.scene: {err}") from None
+    except InputError as err:
+        raise InputError(f"{source}: campaign.scene: {err}") from None
     sections = registry.option_sections()
     settings = data.get("set", {})
     _one_form_each(source, "set", list(settings))
@@ -237,9 +237,9 @@ def load_campaign(path: str | Path, engines: list[str] | None = None) -> Campaig
                           sections=sections)  # fmt: skip
         try:  # the validation reads scene_data, never changes it: no copy of it
             scene = scene_from_dict(scene_data, base_source, sections)
-        except SceneError as err:
+        except InputError as err:
             bar.close()
-            raise SceneError(f"{source}: case {label}: {err}") from None
+            raise InputError(f"{source}: case {label}: {err}") from None
         if kind == "onset":
             resolved = scene.resolved()
             resolved.pop("drive.amplitude")
@@ -346,7 +346,7 @@ def _engine_names(source: str, engines) -> list[str]:
             if isinstance(engine, str) and ":" in engine:
                 try:
                     engines[i] = registry.get(engine).name
-                except SceneError as err:
+                except InputError as err:
                     _fail(source, "campaign.engines", str(err))
     known = registry.names()
     if (not isinstance(engines, list) or not engines

@@ -15,7 +15,7 @@ import pandas as pd
 
 from beadcol.harness import engines
 from beadcol.harness.engines.tolerance import REGRESSION_SELF, REGRESSION_TWIN, TOLERANCES, relation
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 
 CHECKED = ("reciprocal_response", "response_phase")
 # Columns a baseline must have (beyond the checked values and their tolerances).
@@ -26,11 +26,11 @@ def reference_of(campaign_engines: list[str], reference: str | None = None) -> s
     """Return the reference engine: the one named, else the campaign's only external one."""
     if reference is not None:
         if reference not in campaign_engines:
-            raise SceneError(f"--reference: {reference!r} is not an engine of the campaign")
+            raise InputError(f"--reference: {reference!r} is not an engine of the campaign")
         return reference
     external = [e for e in campaign_engines if engines.get(e).external]
     if len(external) != 1:
-        raise SceneError(
+        raise InputError(
             "--reference: name the reference engine (the campaign has "
             f"{len(external)} external engines: {', '.join(external) or 'none'})"
         )
@@ -69,24 +69,24 @@ def make_baseline(rows: list[dict], reference: str) -> pd.DataFrame:
 
 
 def read_baseline(path, source: str) -> pd.DataFrame:
-    """Read a baseline CSV and check it before anything runs (SceneError naming the file)."""
+    """Read a baseline CSV and check it before anything runs (InputError naming the file)."""
     try:
         baseline = pd.read_csv(path, dtype={"scene_id": str})  # "1234e567..." is no number
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise SceneError(f"{source}: cannot read the baseline: {err}") from None
+        raise InputError(f"{source}: cannot read the baseline: {err}") from None
     need = [*REQUIRED, "reference_engine", "reference_version"]
     need += [f"{c}{s}" for c in CHECKED for s in ("", "_rtol", "_atol")]
     missing = [c for c in need if c not in baseline.columns]
     if missing:
-        raise SceneError(f"{source}: not a baseline (missing columns {', '.join(missing)})")
+        raise InputError(f"{source}: not a baseline (missing columns {', '.join(missing)})")
     if baseline.empty:
-        raise SceneError(f"{source}: not a baseline (no rows)")
+        raise InputError(f"{source}: not a baseline (no rows)")
     for col in need[len(REQUIRED) + 2 :]:
         if not pd.api.types.is_numeric_dtype(baseline[col]):
-            raise SceneError(f"{source}: column {col}: not numbers")
+            raise InputError(f"{source}: column {col}: not numbers")
     flags = baseline.separated.astype(str).str.lower()
     if not flags.isin(["true", "false"]).all():
-        raise SceneError(f"{source}: column separated: not True or False everywhere")
+        raise InputError(f"{source}: column separated: not True or False everywhere")
     baseline["separated"] = flags == "true"
     return baseline
 

@@ -30,7 +30,7 @@ from beadcol.harness import engines
 from beadcol.harness.campaigns.campaign import Campaign, CaseSpec
 from beadcol.harness.engines.base import check_row, package_versions
 from beadcol.harness.output import atomic_write_text
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 
 LOCK_NAME = ".beadcol.lock"
 # Files and folders a campaign folder may hold besides its cases.
@@ -80,7 +80,7 @@ def read_regular(path: str | Path) -> bytes:
 
 
 def safe(root: str | Path, again: str = "give another folder") -> None:
-    """Refuse a results folder beadcol could be led out of, or hang on (SceneError, one line).
+    """Refuse a results folder beadcol could be led out of, or hang on (InputError, one line).
 
     Refused: any symbolic link among the folder's entries, in ``cases/`` and ``rejected/``,
     or anywhere under ``runs/`` (the folder itself may be one); ``cases``, ``runs`` or
@@ -95,15 +95,15 @@ def safe(root: str | Path, again: str = "give another folder") -> None:
         name = os.path.relpath(entry.path, root)
         if entry.is_symlink():
             target = os.readlink(entry.path)
-            raise SceneError(f"{root}: {name} is a symbolic link (to {target}); a results "
+            raise InputError(f"{root}: {name} is a symbolic link (to {target}); a results "
                              "folder holds none: replace it by what it points to, or "
                              f"{again}")  # fmt: skip
         if name in FOLDERS and not entry.is_dir(follow_symlinks=False):
             what = kind_of(entry.stat(follow_symlinks=False).st_mode)
-            raise SceneError(f"{root}: {name} is {what}, not a folder; remove it, or {again}")
+            raise InputError(f"{root}: {name} is {what}, not a folder; remove it, or {again}")
         if name in READ_FILES and not entry.is_file(follow_symlinks=False):
             what = kind_of(entry.stat(follow_symlinks=False).st_mode)
-            raise SceneError(f"{root}: {name} is {what}, not a regular file; remove it, or "
+            raise InputError(f"{root}: {name} is {what}, not a regular file; remove it, or "
                              f"{again}")  # fmt: skip
 
 
@@ -144,7 +144,7 @@ class FolderLock:
                 holder = self.path.read_text().strip()
             except OSError:
                 holder = ""
-            raise SceneError(
+            raise InputError(
                 f"{self.folder}: in use by {holder or 'another process'}; wait for it or give "
                 "another folder"
             ) from None
@@ -180,12 +180,12 @@ class Store:
         if self.root.is_dir() and not recorded.exists():
             foreign = sorted(p.name for p in self.root.iterdir() if p.name not in CAMPAIGN_FILES)
             if foreign:
-                raise SceneError(
+                raise InputError(
                     f"{self.root}: holds files that are not a campaign's ({', '.join(foreign[:3])}"
                     f"{', ...' if len(foreign) > 3 else ''}); give a new or empty folder"
                 )
         if recorded.exists() and _read(recorded) != campaign.text:
-            raise SceneError(
+            raise InputError(
                 f"{self.root}: holds the results of another campaign (its campaign.toml "
                 "differs); give another --out"
             )
@@ -211,7 +211,7 @@ class Store:
             return
         if not new_versions:
             first = next((k for k in now if sets[-1].get(k) != now[k]), "versions")
-            raise SceneError(
+            raise InputError(
                 f"{self.root}: its cases were made with {first} {sets[-1].get(first, '-')}, "
                 f"this is {now.get(first)}; give --new-versions to add rows made with these "
                 "versions, or another --out"
@@ -304,11 +304,11 @@ def _read(path: Path) -> str:
     try:
         return read_regular(path).decode("utf-8", errors="replace")
     except NotRegular as err:
-        raise SceneError(f"{path}: {err.strerror}, not a regular file") from None
+        raise InputError(f"{path}: {err.strerror}, not a regular file") from None
 
 
 def read_versions(path: Path) -> dict:
-    """Return a ``versions.json``, its shape checked (SceneError naming the file and key).
+    """Return a ``versions.json``, its shape checked (InputError naming the file and key).
 
     A JSON object of version texts (``"numpy": "2.4.6"``), and ``later``, a list of such
     objects, when versions were added (``--new-versions``).
@@ -316,20 +316,20 @@ def read_versions(path: Path) -> dict:
     try:
         made = json.loads(_read(path))
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise SceneError(f"{path}: not a versions file: {err}") from None
+        raise InputError(f"{path}: not a versions file: {err}") from None
     if not isinstance(made, dict):
-        raise SceneError(f"{path}: not a versions file: a JSON object of versions is due, "
+        raise InputError(f"{path}: not a versions file: a JSON object of versions is due, "
                          f"got {_kind(made)}")  # fmt: skip
     later = made.get("later", [])
     if not isinstance(later, list):
-        raise SceneError(f"{path}: later: a list of version sets is due, got {_kind(later)}")
+        raise InputError(f"{path}: later: a list of version sets is due, got {_kind(later)}")
     for where, found in [("", made), *((f"later[{i}]", s) for i, s in enumerate(later))]:
         if not isinstance(found, dict):
-            raise SceneError(f"{path}: {where}: a JSON object of versions is due, got "
+            raise InputError(f"{path}: {where}: a JSON object of versions is due, got "
                              f"{_kind(found)}")  # fmt: skip
         for key, value in found.items():
             if not isinstance(value, str) and (key, where) != ("later", ""):
-                raise SceneError(f"{path}: {where + '.' if where else ''}{key}: a version (a "
+                raise InputError(f"{path}: {where + '.' if where else ''}{key}: a version (a "
                                  f"string) is due, got {_kind(value)}")  # fmt: skip
     return made
 

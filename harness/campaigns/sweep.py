@@ -33,7 +33,7 @@ from beadcol.harness.engines.process import GRACE_S
 from beadcol.harness.engines.registry import ENGINES_FILE
 from beadcol.harness.output import atomic_write_text, probe_folder, write_table
 from beadcol.harness.progress import bars_allowed
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 
 PR_SET_PDEATHSIG = 1
 MAX_WORKER_DEATHS = 3  # executors started anew when a worker process dies, per sweep
@@ -130,21 +130,21 @@ def make_executor(workers: int | None, scheduler: str | None) -> tuple[Executor,
 
 
 def connect(scheduler: str):
-    """Return a Dask client of the scheduler at that address (SceneError if unreachable)."""
+    """Return a Dask client of the scheduler at that address (InputError if unreachable)."""
     try:
         from distributed import Client
     except ImportError:
-        raise SceneError("--scheduler: dask.distributed is not installed") from None
+        raise InputError("--scheduler: dask.distributed is not installed") from None
     try:
         return Client(scheduler, timeout=10)
     except (OSError, ValueError, TypeError) as err:
-        raise SceneError(f"--scheduler: cannot reach {scheduler}: {err}") from None
+        raise InputError(f"--scheduler: cannot reach {scheduler}: {err}") from None
 
 
 def check_workers(workers: int | None) -> None:
     """Refuse a worker count that is not a positive number."""
     if workers is not None and workers < 1:
-        raise SceneError(f"--workers: must be at least 1, got {workers}")
+        raise InputError(f"--workers: must be at least 1, got {workers}")
 
 
 def sweep(campaign: Campaign, out: str | Path, workers: int | None = None,

@@ -23,8 +23,7 @@ from beadcol.harness.cli.terminal import (
     EXIT_INTERRUPTED,
     fail,
 )
-from beadcol.harness.output import OutputError
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -130,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.engines:
             _engines_file(args.engines)
         return args.func(args)
-    except (SceneError, OutputError) as err:
+    except InputError as err:  # OutputError too: bad input of any kind
         return fail(str(err), EXIT_INPUT)
     except OSError as err:  # a file that cannot be read or written, a full disk
         where = f"{err.filename}: " if err.filename else ""
@@ -153,6 +152,6 @@ def _engines_file(text: str) -> None:
 
     path = Path(text).resolve()
     if not path.is_file():
-        raise SceneError(f"--engines: {text}: no such file")
+        raise InputError(f"--engines: {text}: no such file")
     os.environ[ENGINES_FILE] = str(path)
     configured()

@@ -11,7 +11,7 @@ from beadcol.harness.cli.terminal import (
     say,
 )
 from beadcol.harness.output import probe_folder
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 
 
 def cmd_sweep(args) -> int:
@@ -107,9 +107,9 @@ def cmd_check(args) -> int:
     from beadcol.harness.report.check import check_folder
 
     if args.rerun is not None and args.rerun < 1:
-        raise SceneError(f"--rerun: must be at least 1 case, got {args.rerun}")
+        raise InputError(f"--rerun: must be at least 1 case, got {args.rerun}")
     if args.seed is not None and not args.rerun:
-        raise SceneError("--seed: chooses the cases of --rerun; give --rerun K with it")
+        raise InputError("--seed: chooses the cases of --rerun; give --rerun K with it")
     problems, summary = check_folder(Path(args.folder), args.campaign and Path(args.campaign),
                                      args.rerun or 0, args.seed, args.case, say)  # fmt: skip
     for line in problems:

@@ -11,7 +11,7 @@ from beadcol.harness.cli.terminal import (
     say,
 )
 from beadcol.harness.output import probe_folder
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 
 
 def _campaign_folder(folder: Path) -> bool:
@@ -55,11 +55,11 @@ def cmd_run(args) -> int:
     scene = _load_scene(args)
     out = Path(args.out or f"{Path(args.scene).stem}_results.csv")
     if out.exists() and Path(args.scene).exists() and out.samefile(args.scene):
-        raise SceneError(f"--out: {out} is the scene file itself")
+        raise InputError(f"--out: {out} is the scene file itself")
     if out.is_dir():
-        raise SceneError(f"--out: {out} is a folder; give a CSV file name")
+        raise InputError(f"--out: {out} is a folder; give a CSV file name")
     if _campaign_folder(out.parent):
-        raise SceneError(f"--out: {out.parent} is a campaign folder (beadcol sweep's); "
+        raise InputError(f"--out: {out.parent} is a campaign folder (beadcol sweep's); "
                          "give a file elsewhere")  # fmt: skip
     probe_file(out, "--out")  # a file made and removed there: before the run, not after
     rows, trajectories = _run_engines(scene, args.engine or [engines.names()[0]], out.parent)
@@ -77,7 +77,7 @@ def cmd_compare(args) -> int:
     scene = _load_scene(args)
     out = Path(args.out or f"{Path(args.scene).stem}_compare")
     if _campaign_folder(out):
-        raise SceneError(f"--out: {out} is a campaign folder (beadcol sweep's); give another")
+        raise InputError(f"--out: {out} is a campaign folder (beadcol sweep's); give another")
     probe_folder(out, "--out")
     with FolderLock(out, "beadcol compare"):
         return _compare(scene, out, args.engine or _expressing(scene))

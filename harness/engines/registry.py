@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 import importlib
+import math
 import os
+import re
 from functools import cache
 from importlib import metadata
+from pathlib import Path
+from typing import Any
 
 from beadcol.harness.engines.base import MODELS, Engine
-from beadcol.harness.scene import OptionSection, SceneError
+from beadcol.harness.engines.process import one_line
+from beadcol.harness.reader import InputError, read_toml
+from beadcol.harness.scene import OptionSection
 
 ENTRY_POINT_GROUP = "beadcol.engines"
 # The built-in engines, as "module:class" (imported when first asked for).
@@ -19,12 +25,12 @@ BUILTIN = {
     "native-ahead": "beadcol.harness.engines.native:NativeAhead",
     "native-predictor": "beadcol.harness.engines.native:NativePredictor",
     "native-richardson": "beadcol.harness.engines.native:NativeRichardson",
-    "lammps": "beadcol.harness.engines.lammps:LammpsEngine",
-    "kratos": "beadcol.harness.engines.kratos:KratosEngine",
-    "liggghts": "beadcol.harness.engines.liggghts:LiggghtsEngine",
+    "lammps": "beadcol.harness.engines.lammps.engine:LammpsEngine",
+    "kratos": "beadcol.harness.engines.kratos.engine:KratosEngine",
+    "liggghts": "beadcol.harness.engines.liggghts.engine:LiggghtsEngine",
     "linear": "beadcol.harness.engines.references:LinearEngine",
     "bessel": "beadcol.harness.engines.references:BesselEngine",
-    "yade": "beadcol.harness.engines.yade:YadeEngine",
+    "yade": "beadcol.harness.engines.yade.engine:YadeEngine",
 }
 _registered: dict[str, type[Engine]] = {}
 
@@ -34,10 +40,10 @@ def _load(target: str, where: str) -> type[Engine]:
     try:
         cls = getattr(importlib.import_module(module), attr)
     except (ImportError, AttributeError) as err:
-        raise SceneError(f"{where}: cannot load engine {target!r}: {err}") from None
+        raise InputError(f"{where}: cannot load engine {target!r}: {err}") from None
     why = _not_an_engine(cls)
     if why:
-        raise SceneError(f"{where}: {target!r}: {why}")
+        raise InputError(f"{where}: {target!r}: {why}")
     return cls
 
 
@@ -61,24 +67,74 @@ def _plugins() -> dict[str, str]:
 ENGINES_FILE = "BEADCOL_ENGINES"  # environment variable: the engines file (named commands)
 
 
+# The kinds of engine an engines file names: kind -> "module:class" whose ``configure(name,
+# table, where)`` returns the engine of one ``[engine.NAME]`` table (imported when named).
+KINDS = {"lammps-executable": "beadcol.harness.engines.lammps.executable:LammpsExecutable"}
+ENGINE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
+MAX_TIMEOUT_S = 1e7  # s: a time limit beyond this is a mistake (inf, a typo)
+
+
 @cache
 def _configured(path: str) -> dict[str, type[Engine]]:
     """Return the engines file's engines, by name.
 
-    SceneError naming the file and key for a name taken by a built-in or a plug-in (the
-    command would never be reached: the other would run in its place).
+    InputError naming the file and key for a table that is not an engine of a known kind,
+    and for a name taken by a built-in or a plug-in (the command would never be reached: the
+    other would run in its place).
     """
-    from beadcol.harness.engines.lammps.executable import load
-
-    found: dict[str, type[Engine]] = dict(load(path)) if path else {}
+    found = read_engines_file(path) if path else {}
     for name in found:
         if name in BUILTIN:
-            raise SceneError(f"{path}: engine.{name}: name taken by the built-in engine "
+            raise InputError(f"{path}: engine.{name}: name taken by the built-in engine "
                              f"{name!r}; give this command another name")  # fmt: skip
         if name in _plugins():
-            raise SceneError(f"{path}: engine.{name}: name taken by the plug-in engine {name!r} "
+            raise InputError(f"{path}: engine.{name}: name taken by the plug-in engine {name!r} "
                              f"({_plugins()[name]}); give this command another name")  # fmt: skip
     return found
+
+
+def read_engines_file(path: str | Path) -> dict[str, type[Engine]]:
+    """Read an engines file: name -> engine class, each by its kind's ``configure``."""
+    source = str(path)
+    data = read_toml(path)
+    table = data.get("engine")
+    if set(data) - {"engine"} or not isinstance(table, dict):
+        raise InputError(f"{source}: must hold [engine.NAME] tables only")
+    out = {}
+    for name, spec in table.items():
+        where = f"{source}: engine.{name}"
+        if not ENGINE_NAME.fullmatch(name):
+            raise InputError(f"{where}: a name of letters, digits, '_' and '-'")
+        if not isinstance(spec, dict):
+            raise InputError(f"{where}: must be a table")
+        kind = spec.get("kind")
+        if kind not in KINDS:
+            known = " or ".join(repr(k) for k in KINDS)
+            raise InputError(f"{where}.kind: must be {known}, got {kind!r}")
+        cls: Any = _load(KINDS[kind], where)  # each kind's class has ``configure``
+        out[name] = cls.configure(name, spec, where)
+    return out
+
+
+def command_of(spec: dict, where: str) -> tuple[str, ...]:
+    """Return an engines file table's ``command``: a non-empty list of non-empty strings."""
+    command = spec.get("command")
+    if not (isinstance(command, list) and command and all(isinstance(c, str) and c
+                                                           and "\x00" not in c
+                                                           for c in command)):  # fmt: skip
+        raise InputError(f"{where}.command: must be a non-empty list of non-empty strings")
+    return tuple(command)
+
+
+def timeout_of(spec: dict, where: str, default: float = 3600.0) -> float:
+    """Return an engines file table's ``timeout_s``: seconds in (0, MAX_TIMEOUT_S]."""
+    timeout = spec.get("timeout_s", default)
+    if (isinstance(timeout, bool) or not isinstance(timeout, int | float)
+            or not math.isfinite(timeout) or not 0 < timeout <= MAX_TIMEOUT_S):  # fmt: skip
+        got = one_line(repr(timeout), 60)
+        raise InputError(f"{where}.timeout_s: must be a finite number of seconds above 0 "
+                         f"and at most {MAX_TIMEOUT_S:g}, got {got}")  # fmt: skip
+    return float(timeout)
 
 
 def configured() -> dict[str, type[Engine]]:
@@ -116,7 +172,7 @@ def _by_name(name: str) -> type[Engine]:
         return _load(_plugins()[name], f"entry point {ENTRY_POINT_GROUP}")
     if ":" in name:  # "module:class" of an engine a worker process has not registered
         return register(_load(name, "engine"))
-    raise SceneError(f"--engine: unknown engine {name!r} (known: {', '.join(names())})")
+    raise InputError(f"--engine: unknown engine {name!r} (known: {', '.join(names())})")
 
 
 def get(engine: str | type[Engine]) -> type[Engine]:
@@ -169,7 +225,7 @@ def option_sections() -> list[OptionSection]:
     for name in names():
         try:
             cls = get(name)
-        except SceneError:
+        except InputError:
             continue
         if cls.options is not None:
             out.append(cls.options)

@@ -11,6 +11,8 @@ import re
 from pathlib import Path
 
 PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")
+# a folder an input file may name: codes that read paths unquoted (LAMMPS, LIGGGHTS) get no others
+SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")
 
 
 def number(x: float) -> str:

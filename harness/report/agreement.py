@@ -22,7 +22,7 @@ from beadcol.harness.engines.tolerance import (
     roundoff,
 )  # fmt: skip
 from beadcol.harness.engines.tolerance import number as _number
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 
 NO_TOLERANCE = (math.nan, math.nan, "no stated tolerance for this pair")
 ESTIMATED = "same model, other time scheme: the rows' error estimates plus round-off"
@@ -42,7 +42,7 @@ def declared(row: Mapping) -> dict:
     model, scheme = row.get("model"), row.get("scheme")
     try:
         cls = engines.get(str(row.get("engine")))
-    except SceneError:
+    except InputError:
         cls = None
     if not (isinstance(model, str) and model):
         model, scheme = (cls.model, cls.scheme) if cls else ("", "")

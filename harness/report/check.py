@@ -26,9 +26,9 @@ from beadcol.harness.campaigns.campaign import Campaign, load_campaign
 from beadcol.harness.campaigns.store import Store, read_versions, safe
 from beadcol.harness.engines.external import ExternalCode
 from beadcol.harness.engines.tolerance import phase_tolerance
+from beadcol.harness.reader import InputError
 from beadcol.harness.report.agreement import tolerance
 from beadcol.harness.report.tables import agreement_table, read_results
-from beadcol.harness.scene import SceneError
 
 COMPARED = ("status", "reciprocal_response", "response_phase", "separated")
 # What a rerun does not compare: how, where and when a row was made, not what it computed
@@ -48,7 +48,7 @@ def check_folder(folder: Path, campaign_file: Path | None = None, rerun: int = 0
     safe(folder)  # a symbolic link or a FIFO where a file is read: refused before any read
     recorded = campaign_file or folder / "campaign.toml"
     if not recorded.is_file():
-        raise SceneError(f"{folder}: not a campaign folder (no campaign.toml)")
+        raise InputError(f"{folder}: not a campaign folder (no campaign.toml)")
     campaign = load_campaign(recorded)
     store = Store(folder)
     problems: list[str] = []
@@ -56,7 +56,7 @@ def check_folder(folder: Path, campaign_file: Path | None = None, rerun: int = 0
     expected = {c.key: c for c in campaign.cases}
     for key in named:
         if key not in expected:
-            raise SceneError(f"--case {key}: not a case of this campaign (its keys are the names "
+            raise InputError(f"--case {key}: not a case of this campaign (its keys are the names "
                              f"of {store.cases}/KEY.json)")  # fmt: skip
     for key, case in expected.items():
         path = store.cases / f"{key}.json"
@@ -74,7 +74,7 @@ def check_folder(folder: Path, campaign_file: Path | None = None, rerun: int = 0
     if (folder / "versions.json").exists():
         try:
             problems += _recorded_problems(read_versions(folder / "versions.json"), rows)
-        except SceneError as err:
+        except InputError as err:
             problems.append(str(err))
     made_with = {(r["engine"], r["versions"], r["engine_version"]) for r in rows.values()}
     by_engine: dict[str, set] = {}
@@ -294,7 +294,7 @@ def _report_problems(folder: Path) -> list[str]:
     try:
         fresh = agreement_table(read_results(folder / "results.csv"))
         stored = pd.read_csv(made)
-    except (SceneError, pd.errors.ParserError, pd.errors.EmptyDataError) as err:
+    except (InputError, pd.errors.ParserError, pd.errors.EmptyDataError) as err:
         return [f"agreement.csv: cannot be compared: {err}"]
     keys = ["scene_id", "engine_a", "engine_b"]
     a = fresh[[*keys, "relative_difference"]].astype(str).sort_values(keys)

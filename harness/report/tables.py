@@ -12,8 +12,8 @@ import pandas as pd
 
 from beadcol.harness.campaigns.store import NotRegular, read_regular
 from beadcol.harness.engines.tolerance import RELATIONS
+from beadcol.harness.reader import InputError
 from beadcol.harness.report.agreement import agreement, declared, order, pair_relation, tolerance
-from beadcol.harness.scene import SceneError
 
 MODEL_COLUMNS = ["model", "scheme"]
 # report_results.csv: the main columns, then the onset columns when present.
@@ -61,25 +61,25 @@ def _b_key(b) -> float:
 
 
 def read_results(path: str | Path) -> pd.DataFrame:
-    """results.csv, through ``read_frame``; a missing or unreadable file is a SceneError."""
+    """results.csv, through ``read_frame``; a missing or unreadable file is a InputError."""
     try:
         text = read_regular(path).decode("utf-8")  # a FIFO in its place: refused, not read
         frame = pd.read_csv(io.StringIO(text))
     except FileNotFoundError:
-        raise SceneError(f"{path}: missing (run beadcol sweep with --out on this folder)") from None
+        raise InputError(f"{path}: missing (run beadcol sweep with --out on this folder)") from None
     except NotRegular as err:
-        raise SceneError(f"{path}: {err.strerror}, not a regular file") from None
+        raise InputError(f"{path}: {err.strerror}, not a regular file") from None
     except OSError as err:
-        raise SceneError(f"{path}: cannot read: {err.strerror}") from None
+        raise InputError(f"{path}: cannot read: {err.strerror}") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise SceneError(f"{path}: not a results table: {err}") from None
+        raise InputError(f"{path}: not a results table: {err}") from None
     widths = {len(r) for r in csv.reader(io.StringIO(text)) if r}
     if len(widths) > 1:
-        raise SceneError(f"{path}: rows of unequal length (a truncated or damaged table)")
+        raise InputError(f"{path}: rows of unequal length (a truncated or damaged table)")
     if "engine" not in frame.columns or "status" not in frame.columns:
-        raise SceneError(f"{path}: not a results table (no engine and status columns)")
+        raise InputError(f"{path}: not a results table (no engine and status columns)")
     if frame.empty:
-        raise SceneError(f"{path}: no rows (a campaign folder whose sweep has not run?)")
+        raise InputError(f"{path}: no rows (a campaign folder whose sweep has not run?)")
     return read_frame(frame)
 
 

@@ -13,7 +13,7 @@ from importlib import resources
 from pathlib import Path
 
 from beadcol.harness.engines import Engine, get, option_sections, scene_from_dict
-from beadcol.harness.reader import SceneError, read_toml
+from beadcol.harness.reader import InputError, read_toml
 from beadcol.harness.scene import apply_setting
 from beadcol.harness.shipped import names, shipped_path
 from beadcol.reference_solver.solver import time_step
@@ -39,21 +39,21 @@ def read(name: str) -> dict:
 
 
 def base_scene(name: str, source: str) -> dict:
-    """Read a shipped scene as nested dicts (SceneError naming ``source`` if there is none)."""
+    """Read a shipped scene as nested dicts (InputError naming ``source`` if there is none)."""
     path = shipped_path("scene", name) if isinstance(name, str) else None
     if path is None:
         shipped = ", ".join(names("scene"))
-        raise SceneError(f"{source}: base: {name!r} is not a shipped scene (shipped: {shipped})")
+        raise InputError(f"{source}: base: {name!r} is not a shipped scene (shipped: {shipped})")
     return read_toml(path, name)
 
 
 def settings(table, source: str) -> dict:
     """Check a table of dotted scene keys (``"column.n_beads" = 10``) and return it."""
     if not isinstance(table, Mapping):
-        raise SceneError(f"{source}: must be a table of dotted scene keys")
+        raise InputError(f"{source}: must be a table of dotted scene keys")
     for key, value in table.items():
         if isinstance(value, Mapping):
-            raise SceneError(f'{source}: {key}: give dotted keys in quotes ("{key}.key" = ...)')
+            raise InputError(f'{source}: {key}: give dotted keys in quotes ("{key}.key" = ...)')
     return dict(table)
 
 
@@ -66,15 +66,15 @@ def with_settings(data: dict, table: Mapping | None, source: str) -> dict:
 
 
 def engine_classes(given, source: str) -> dict[str, type[Engine]]:
-    """Engine name -> class for a list of names (SceneError for anything else)."""
+    """Engine name -> class for a list of names (InputError for anything else)."""
     if not (isinstance(given, list) and given and all(isinstance(e, str) for e in given)):
-        raise SceneError(f"{source}: engines: must be a non-empty list of engine names")
+        raise InputError(f"{source}: engines: must be a non-empty list of engine names")
     if len(set(given)) != len(given):
-        raise SceneError(f"{source}: engines: an engine is listed twice")
+        raise InputError(f"{source}: engines: an engine is listed twice")
     try:
         return {name: get(name) for name in given}
-    except SceneError as err:
-        raise SceneError(f"{source}: {err}") from None
+    except InputError as err:
+        raise InputError(f"{source}: {err}") from None
 
 
 def reference_engine(classes: Mapping[str, type[Engine]], source: str) -> str:
@@ -85,13 +85,13 @@ def reference_engine(classes: Mapping[str, type[Engine]], source: str) -> str:
     """
     own = [name for name, cls in classes.items() if not cls.external]
     if len(own) != 1:
-        raise SceneError(
+        raise InputError(
             f"{source}: engines: list exactly one engine of beadcol's own (not external), "
             f"got {len(own)}"
         )
     for name, cls in classes.items():
         if not cls.time_domain or cls.model != classes[own[0]].model:
-            raise SceneError(
+            raise InputError(
                 f"{source}: engines: {name} does not integrate the {classes[own[0]].model} "
                 "column in time"
             )

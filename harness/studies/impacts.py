@@ -25,7 +25,7 @@ import pandas as pd
 from beadcol.harness.contact import contact_law
 from beadcol.harness.engines import get
 from beadcol.harness.output import write_table
-from beadcol.harness.reader import SceneError
+from beadcol.harness.reader import InputError
 from beadcol.harness.report.plotting import pyplot, save
 from beadcol.harness.report.styles import engine_markers
 from beadcol.harness.studies.study import Key, Outcome, modes, positive
@@ -108,15 +108,15 @@ def verdict(e_law: float, error: float, e_ref: float, tolerance: float) -> str:
 
 
 def impact_engines(settings: dict, source: str) -> dict:
-    """Engine name -> its ``impact`` function (SceneError for an engine without one)."""
+    """Engine name -> its ``impact`` function (InputError for an engine without one)."""
     out = {}
     for name in settings["engines"]:
         try:
             impact = get(name).impact
-        except SceneError as err:
-            raise SceneError(f"{source}: engines: {err}") from None
+        except InputError as err:
+            raise InputError(f"{source}: engines: {err}") from None
         if impact is None:
-            raise SceneError(f"{source}: engines: engine {name} cannot run a single impact")
+            raise InputError(f"{source}: engines: engine {name} cannot run a single impact")
         out[name] = impact
     return out
 

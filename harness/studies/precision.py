@@ -20,8 +20,8 @@ import pandas as pd
 
 from beadcol.harness.engines import run_engine, scene_from_dict
 from beadcol.harness.output import write_table
+from beadcol.harness.reader import InputError
 from beadcol.harness.report.plotting import pyplot, save
-from beadcol.harness.scene import SceneError
 from beadcol.harness.studies import files
 from beadcol.harness.studies.study import Key, Outcome, positive
 from beadcol.reference_solver import linear, theory
@@ -67,7 +67,7 @@ def reference_scenes(data: dict, quick: bool) -> dict[str, dict]:
         settings = files.settings(entry.get("set", {}), f"{where}: set")
         scenes[entry["name"]] = files.with_settings(base, settings, f"{where}: set")
     if not scenes:
-        raise SceneError(f"{SOURCE}: no [[scene]]")
+        raise InputError(f"{SOURCE}: no [[scene]]")
     if quick:
         q = data["quick"]
         scenes = dict(list(scenes.items())[: q["scenes"]])

@@ -7,7 +7,7 @@ registry's entry, ``beadcol.harness.studies.STUDIES``) reads and checks the sett
 ``validate`` and calls ``run``; the module is imported only then.
 
 ``validate`` checks a data file as the scene loader checks a scene (``reader.Reader``):
-every key declared, of its kind, one line ``file: field: message`` (a ``SceneError``, exit 2)
+every key declared, of its kind, one line ``file: field: message`` (a ``InputError``, exit 2)
 naming the first wrong one.
 """
 
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
 
-from beadcol.harness.reader import Reader, SceneError
+from beadcol.harness.reader import InputError, Reader
 
 
 class _Required:
@@ -56,13 +56,13 @@ class _Table(Reader):
 
     def fail(self, key: str, what: str) -> NoReturn:
         name = ".".join(p for p in (self.section, key) if p) or "(top level)"
-        raise SceneError(f"{self.source}: {name}: {what}", name)
+        raise InputError(f"{self.source}: {name}: {what}", name)
 
 
 def validate(table, keys: tuple[Key, ...], source: str, section: str = "") -> dict:
     """Check a study's table against its declared keys; return it with the defaults filled.
 
-    The values are returned as given (an integer stays an integer). SceneError
+    The values are returned as given (an integer stays an integer). InputError
     ``source: section.key: message`` for an unknown key, a missing one or a wrong value.
     """
     reader = _Table(source, section, table, {k.name for k in keys})

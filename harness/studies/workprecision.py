@@ -36,7 +36,7 @@ import pandas as pd
 from beadcol.harness.engines import Engine, get, names, run_engine, scene_from_dict
 from beadcol.harness.output import write_table
 from beadcol.harness.progress import bars_allowed
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 from beadcol.harness.studies import files
 from beadcol.harness.studies.study import Key, Outcome, modes, positive
 from beadcol.harness.studies.workprecision_report import figure, summary_text
@@ -101,19 +101,19 @@ def left_out(engines: Sequence, data: dict) -> tuple[dict[str, type[Engine]], di
 
     An engine is left out when it cannot be loaded, cannot run here (``unavailable``),
     cannot express the scene (``lacks``) or does not integrate the discrete column in time.
-    A name no engine has (a typo) is refused (SceneError).
+    A name no engine has (a typo) is refused (InputError).
     """
     scene = scene_from_dict(copy.deepcopy(data), NAME)
     run, out = {}, {}
     for engine in engines:
         label = engine if isinstance(engine, str) else getattr(engine, "name", str(engine))
         if isinstance(engine, str) and engine not in names() and ":" not in engine:
-            raise SceneError(
+            raise InputError(
                 f"{SOURCE}: engines: no engine {engine!r} (known: {', '.join(names())})"
             )
         try:
             cls = get(engine)
-        except (SceneError, TypeError) as err:
+        except (InputError, TypeError) as err:
             out[label] = f"cannot be loaded: {err}"
             continue
         why = cls.unavailable()

@@ -1,7 +1,7 @@
 """One impact on LAMMPS (the collision study): a bead on the still wall, or two beads.
 
 The LAMMPS script (``beadcol/lammps_inputs/collision.lmp``) takes the coefficients of the
-native law (``deck.coefficients``) under ``pair_style granular``; z, v_z and f_z of the beads
+native law (``granular.coefficients``) under ``pair_style granular``; z, v_z and f_z of the beads
 are recorded every step and measured as the native impact is
 (``beadcol.reference_solver.collision``).
 """
@@ -12,16 +12,16 @@ from pathlib import Path
 
 import numpy as np
 
-from beadcol.harness.engines.lammps import check_lammps, new_instance, recorded
-from beadcol.harness.engines.lammps.deck import (
-    TEMPLATES,
+from beadcol.harness.engines.lammps.inputs import (
     Deck,
     coefficients,
+    copy_script,
     executed,
     law_words,
     script_variables,
     write_record,
 )
+from beadcol.harness.engines.lammps.library import check_lammps, new_instance, recorded
 from beadcol.harness.engines.template import number
 from beadcol.reference_solver.collision import Impact, elastic_contact_time
 from beadcol.reference_solver.params import Column
@@ -52,7 +52,7 @@ def lammps_impact(column: Column, setup: str, speed: float, workdir: Path,
         "half": number(0.5 * speed), "skin": number(0.5 * r), "dt": number(dt),
         "steps": str(steps),
     } | law_words(law, "granular")  # fmt: skip
-    script = TEMPLATES / "collision.lmp"
+    script = copy_script("collision.lmp", workdir)
     variables = script_variables(script, values)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)

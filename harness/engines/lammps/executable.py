@@ -8,10 +8,10 @@ Each is named in an engines file (``beadcol --engines FILE``, or the environment
     command = ["lmp"]                 # or ["mpirun", "--allow-run-as-root", "-np", "2", "lmp"]
     timeout_s = 600                   # optional
 
-It runs the in-process engine's deck, the installed script with the scene's variables
+It runs the in-process engine's deck, the shipped script with the scene's variables
 (``-in SCRIPT -var NAME VALUE ...``, the row's ``lammps_command``), recording the top bead
 with ``fix ave/time`` to a file at 17 digits, by the command (its programs resolved,
-``external.resolve``) in the deck's own folder, and measures the heights with the same
+``process.resolve``) in the deck's own folder, and measures the heights with the same
 code. Its version is read from the executable's own output. A name taken by a built-in or a
 plug-in, and a time limit that is not a finite number of seconds in (0, 1e7], are refused
 when the file is read.
@@ -19,7 +19,6 @@ when the file is read.
 
 from __future__ import annotations
 
-import math
 import re
 import shlex
 from datetime import datetime
@@ -28,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from beadcol.harness.engines.external import read_numbers
-from beadcol.harness.engines.lammps import LammpsEngine
-from beadcol.harness.engines.lammps.deck import Deck
+from beadcol.harness.engines.lammps.engine import LammpsEngine
+from beadcol.harness.engines.lammps.inputs import Deck
 from beadcol.harness.engines.process import (
     TransientProbe,
     ask,
@@ -39,11 +38,10 @@ from beadcol.harness.engines.process import (
     resolve,
     run_code,
 )
-from beadcol.harness.scene import SceneError
+from beadcol.harness.engines.registry import command_of, timeout_of
+from beadcol.harness.reader import InputError
 
-KIND = "lammps-executable"
 KEYS = {"kind", "command", "timeout_s"}
-MAX_TIMEOUT_S = 1e7  # s: a time limit beyond this is a mistake (inf, a typo)
 
 
 @probe_cache
@@ -88,6 +86,17 @@ class LammpsExecutable(LammpsEngine):
     command: tuple[str, ...] = ()
     timeout_s: float = 3600.0
     time_run = impact = None  # LammpsEngine's run the library, not an executable
+
+    @classmethod
+    def configure(cls, name: str, spec: dict, where: str) -> type[LammpsExecutable]:
+        """Return the engine an engines file's ``[engine.NAME]`` table names (InputError)."""
+        if set(spec) - KEYS:
+            raise InputError(f"{where}: allowed keys are {', '.join(sorted(KEYS))}")
+        command, timeout = command_of(spec, where), timeout_of(spec, where)
+        return type(f"LammpsExecutable_{name}", (cls,), {
+            "name": name, "command": command, "timeout_s": timeout,
+            "description": f"LAMMPS executable: {' '.join(command)}",
+        })  # fmt: skip
 
     @classmethod
     def probe(cls) -> tuple[str, str]:
@@ -142,39 +151,3 @@ def read_heights(record: Path, steps: int, first: int,
     z[first:] = values[:, 1:]
     z[:first] = values[0, 1:]
     return z[:, 0], (z[:, 1] if below else None)
-
-
-def load(path: str | Path) -> dict[str, type[LammpsExecutable]]:
-    """Read an engines file: name -> engine class (SceneError naming the file and key)."""
-    from beadcol.harness.scene import read_toml
-
-    source = str(path)
-    data = read_toml(path)
-    table = data.get("engine")
-    if set(data) - {"engine"} or not isinstance(table, dict):
-        raise SceneError(f"{source}: must hold [engine.NAME] tables only")
-    out = {}
-    for name, spec in table.items():
-        where = f"{source}: engine.{name}"
-        if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]*", name):
-            raise SceneError(f"{where}: a name of letters, digits, '_' and '-'")
-        if not isinstance(spec, dict) or set(spec) - KEYS:
-            raise SceneError(f"{where}: allowed keys are {', '.join(sorted(KEYS))}")
-        if spec.get("kind") != KIND:
-            raise SceneError(f"{where}.kind: must be {KIND!r}, got {spec.get('kind')!r}")
-        command = spec.get("command")
-        if not (isinstance(command, list) and command and all(isinstance(c, str) and c
-                                                               and "\x00" not in c
-                                                               for c in command)):  # fmt: skip
-            raise SceneError(f"{where}.command: must be a non-empty list of non-empty strings")
-        timeout = spec.get("timeout_s", 3600.0)
-        if (isinstance(timeout, bool) or not isinstance(timeout, int | float)
-                or not math.isfinite(timeout) or not 0 < timeout <= MAX_TIMEOUT_S):  # fmt: skip
-            got = one_line(repr(timeout), 60)
-            raise SceneError(f"{where}.timeout_s: must be a finite number of seconds above 0 "
-                             f"and at most {MAX_TIMEOUT_S:g}, got {got}")  # fmt: skip
-        out[name] = type(f"LammpsExecutable_{name}", (LammpsExecutable,), {
-            "name": name, "command": tuple(command), "timeout_s": float(timeout),
-            "description": f"LAMMPS executable: {' '.join(command)}",
-        })  # fmt: skip
-    return out

@@ -16,7 +16,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from beadcol.harness.engines.lammps import LammpsEngine, open_deck, render, run_deck
+from beadcol.harness.engines.lammps.inputs import render
+from beadcol.harness.engines.lammps.library import open_deck, run_deck
 from beadcol.harness.scene import Scene
 
 SECTIONS = ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")
@@ -118,7 +119,7 @@ def time_run(scene: Scene, workdir: Path, remove: Sequence[str] = ()) -> dict:
     finally:
         lmp.close()
     info = parse_log(log.read_text(errors="replace"))
-    name = LammpsEngine.name
+    name = "lammps"
     columns = {
         f"{name}_cpu_use": info["cpu_use"],
         f"{name}_loop_seconds": info["loop_seconds"],

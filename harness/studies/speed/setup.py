@@ -13,7 +13,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from beadcol.harness.engines import get, scene_from_dict
-from beadcol.harness.scene import Scene, SceneError
+from beadcol.harness.reader import InputError
+from beadcol.harness.scene import Scene
 from beadcol.harness.studies import files
 from beadcol.harness.studies.study import Key, modes, positive
 from beadcol.reference_solver.solver import schedule
@@ -128,7 +129,7 @@ def load_study(data: dict) -> SpeedStudy:
     codes = files.engine_classes(data["codes"]["engines"], f"{SOURCE}: codes")
     for engine in data["timing"]:
         if engine not in classes and engine not in codes:
-            raise SceneError(f"{SOURCE}: timing.{engine}: not one of the study's engines")
+            raise InputError(f"{SOURCE}: timing.{engine}: not one of the study's engines")
     timers = {e: cls.time_run for e, cls in (classes | codes).items() if cls.time_run}
     variants = []
     for i, table in enumerate(data["variant"]):
@@ -139,9 +140,9 @@ def load_study(data: dict) -> SpeedStudy:
             table["compare"], table["memory"], table["smallest_only"],
         )  # fmt: skip
         if variant.engine not in classes:
-            raise SceneError(f"{where}.engine: {variant.engine!r}: not one of the study's engines")
+            raise InputError(f"{where}.engine: {variant.engine!r}: not one of the study's engines")
         if variant.options and variant.engine not in timers:
-            raise SceneError(f"{where}.options: engine {variant.engine} cannot time a run")
+            raise InputError(f"{where}.options: engine {variant.engine} cannot time a run")
         variants.append(variant)
     study = SpeedStudy(data, reference, tuple(e for e in classes if e != reference), timers,
                        tuple(variants))  # fmt: skip
@@ -150,7 +151,7 @@ def load_study(data: dict) -> SpeedStudy:
         speed_scene(study, min(study.sizes(True)), label, 2)  # the settings are scene keys
     for section in ("memory", "linear_cost"):
         if data[section]["damping"] not in study.dampings:
-            raise SceneError(f"{SOURCE}: {section}.damping: one of {', '.join(study.dampings)}")
+            raise InputError(f"{SOURCE}: {section}.damping: one of {', '.join(study.dampings)}")
     return study
 
 

@@ -14,7 +14,7 @@ import pandas as pd
 
 from beadcol.harness.engines import get, run_engine, scene_from_dict
 from beadcol.harness.output import write_table
-from beadcol.harness.scene import SceneError
+from beadcol.harness.reader import InputError
 from beadcol.harness.studies.stability.judge import _bead_steps, _checked_task, step_limits
 from beadcol.harness.studies.stability.rows import (
     COLUMN_ORDER,
@@ -62,7 +62,7 @@ def run_suite(settings: dict, out_dir: Path, quick: bool, progress: bool = True,
             continue
         try:
             scene = scene_from_dict(data, f"stability:{sc.name}")
-        except SceneError as err:
+        except InputError as err:
             plans.append((sc, data, None, str(err)))
             continue
         plans.append((sc, data, scene, ""))

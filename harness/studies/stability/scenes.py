@@ -14,7 +14,7 @@ from pathlib import Path
 
 from beadcol.harness.engines import scene_from_dict
 from beadcol.harness.engines.tolerance import relation
-from beadcol.harness.reader import SceneError, read_toml
+from beadcol.harness.reader import InputError, read_toml
 from beadcol.harness.scene import Scene
 from beadcol.harness.studies import files
 from beadcol.harness.studies.study import Key, positive, validate
@@ -154,20 +154,20 @@ def _declared(cls) -> dict:
 
 
 def read_scene(path: Path) -> SuiteScene:
-    """One scene file of the suite, checked (SceneError naming the file and the key)."""
+    """One scene file of the suite, checked (InputError naming the file and the key)."""
     source = files.label(path)
     table = validate(read_toml(path, source), SCENE_KEYS, source)
     classes = files.engine_classes(table["engines"], source)
     checked = files.reference_engine(classes, source)
     for engine, cls in classes.items():
         if relation(_declared(cls), _declared(classes[checked])) != "round-off":
-            raise SceneError(
+            raise InputError(
                 f"{source}: engines: {engine} is judged against {checked} at the same step, so "
                 "it must declare the same model and scheme"
             )
     full_only = table.get("full_only", "")
     if full_only and "quick" in table:
-        raise SceneError(f"{source}: quick: a full_only scene has no quick settings")
+        raise InputError(f"{source}: quick: a full_only scene has no quick settings")
     base = files.base_scene(table["base"], source)
     scene = files.with_settings(base, files.settings(table["set"], f"{source}: set"),
                                 f"{source}: set")  # fmt: skip
@@ -190,15 +190,15 @@ def load_suite(settings: dict) -> Suite:
     engines = settings["engine"]
     for engine, table in engines.items():
         if ("step_s" in table) != ("bead_step_s" in table):
-            raise SceneError(f"{source}: engine.{engine}: give both step_s and bead_step_s")
+            raise InputError(f"{source}: engine.{engine}: give both step_s and bead_step_s")
     budget = settings["budget"]
     paths = scene_files()
     if not paths:
-        raise SceneError("studies/stability: no scene files")
+        raise InputError("studies/stability: no scene files")
     scenes = [read_scene(path) for path in paths]
     seen: dict[str, str] = {}
     for sc in scenes:
         if sc.name in seen:
-            raise SceneError(f"{sc.source}: name: {sc.name!r} is also the name in {seen[sc.name]}")
+            raise InputError(f"{sc.source}: name: {sc.name!r} is also the name in {seen[sc.name]}")
         seen[sc.name] = sc.source
     return Suite(scenes, engines, {mode: float(budget[mode]) for mode in MODES})

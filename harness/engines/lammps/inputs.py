@@ -2,9 +2,9 @@
 
 The decks are plain LAMMPS input scripts (``beadcol/lammps_inputs/*.lmp``), parameterised by
 index variables (``-var NAME VALUE``) and choosing their commands with ``if``: ``render``
-writes the data file and computes the variables; both engines run the installed script with
-them. Only numbers the harness computed and enumerated choices reach a deck; no text of a
-scene file is ever pasted into LAMMPS input.
+writes the data file, copies the script into the run's folder and computes the variables;
+both engines run that copy with them. Only numbers the harness computed and enumerated
+choices reach a deck; no text of a scene file is ever pasted into LAMMPS input.
 """
 
 from __future__ import annotations
@@ -13,13 +13,15 @@ import math
 import operator
 import re
 import shlex
+import shutil
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from beadcol.harness.engines.template import number
+from beadcol.harness.engines.granular import coefficients
+from beadcol.harness.engines.template import SAFE_PATH, number
 from beadcol.harness.scene import Scene
 from beadcol.reference_solver.solver import schedule
 
@@ -33,7 +35,6 @@ CLASSIC = {"gran/hertz/history": ("hertz", ("none", "viscoelastic")),
 DAMPING = {"viscoelastic": "viscoelastic", "velocity": "velocity",
            "mass_velocity": "mass_velocity", "tsuji": "tsuji",
            "restitution": "coeff_restitution"}  # fmt: skip
-SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")
 
 
 def pair_style(scene: Scene) -> str:
@@ -42,38 +43,8 @@ def pair_style(scene: Scene) -> str:
 
 
 def lammps_coefficients(scene: Scene) -> dict:
-    """LAMMPS' normal and damping coefficients equal to the native contact law.
-
-    LAMMPS (pair_style granular, 22Jul2025): F = k delta (hooke) or k a delta (hertz,
-    a = sqrt(R_eff delta)) plus eta times the approach speed, with eta = eta0 (velocity),
-    eta0 m_eff (mass_velocity), eta0 m_eff a (viscoelastic), or alpha(e) or beta(e) times
-    sqrt(m_eff F / delta) (tsuji, coeff_restitution: eta0 is e). Native: k xi^p + c xi^q
-    dxi/dt. Pairs: R_eff = R/2, m_eff = m/2; wall: R_eff = R, m_eff = m. The classic styles
-    take the same k and eta0 (gran/hertz/history as viscoelastic hertz, gran/hooke and
-    gran/hooke/history as mass_velocity hooke).
-    """
+    """LAMMPS' normal and damping coefficients equal to the native contact law (``granular``)."""
     return coefficients(scene.column, scene.drive.kind)
-
-
-def coefficients(col, drive_kind: str) -> dict:
-    """LAMMPS' coefficients of a column's contact law (see ``lammps_coefficients``)."""
-    law = col.contact_law
-    k, c = col.contact_coefficients(drive_kind)
-    m, r = col.mass, col.radius
-    out = {}
-    for name, k_contact, c_contact, r_eff, m_eff in (("pair", k[-1], c[-1], r / 2, m / 2),
-                                                       ("wall", k[0], c[0], r, m)):  # fmt: skip
-        out[f"k_{name}"] = k_contact / math.sqrt(r_eff) if law.elastic == "hertz" else k_contact
-        if law.damping in ("tsuji", "restitution"):
-            eta = law.restitution
-        elif law.damping == "viscoelastic" or not law.damped:
-            eta = c_contact / (math.sqrt(r_eff) * m_eff)
-        elif law.damping == "mass_velocity":
-            eta = c_contact / m_eff
-        else:  # velocity
-            eta = c_contact
-        out[f"gamma_{name}"] = eta
-    return out
 
 
 def check(scene: Scene) -> dict:
@@ -236,7 +207,7 @@ class Deck:
     # final heights
     first_recorded: int = 0
     drive: str = ""  # how a bead drive moves the driven bead: follow or ramp
-    script: Path = Path()  # the installed LAMMPS input script
+    script: Path = Path()  # the LAMMPS input script, copied into the run's folder
     variables: dict[str, str] = field(default_factory=dict)  # its -var values
 
     def arguments(self, record: str = "", here: bool = False) -> list[str]:
@@ -251,7 +222,7 @@ class Deck:
         for name in ("data_file", "record_file"):
             if here and name in variables:
                 variables[name] = Path(variables[name]).name
-        return arguments(self.script, variables)
+        return arguments(Path(self.script.name) if here else self.script, variables)
 
     def command(self, program: tuple[str, ...] | list[str] = ("lmp",)) -> str:
         """Return the shell command line running the deck by hand, heights written to top.txt.
@@ -313,6 +284,18 @@ def first_recorded(scene: Scene, n_trans: int, n_end: int) -> int:
     if run.response or run.separation:
         return n_trans
     return n_end
+
+
+def copy_script(name: str, workdir: Path) -> Path:
+    """Copy an installed LAMMPS script into the run's folder, which the run then reads.
+
+    The folder holds everything a run by hand needs (``Deck.command``): the script, the
+    data file; the installed one may change with beadcol's version.
+    """
+    workdir.mkdir(parents=True, exist_ok=True)
+    script = workdir / name
+    shutil.copyfile(TEMPLATES / name, script)
+    return script
 
 
 def script_variables(script: Path, values: dict) -> dict[str, str]:
@@ -414,7 +397,7 @@ def render(scene: Scene, workdir: Path, record: str = "memory") -> Deck:
         "file": flag[record == "file"], "record_file": str(workdir / "top.txt"),
         "rest_steps": str(n_end - ramp_steps),
     }  # fmt: skip
-    script = TEMPLATES / ("wall_column.lmp" if wall else "bead_column.lmp")
+    script = copy_script("wall_column.lmp" if wall else "bead_column.lmp", workdir)
     variables = script_variables(script, values)
     setup, run_part = executed(script.read_text(), variables)
     deck = Deck(setup, run_part, workdir / "in.lmp", data_path, n_end, n_trans, dt,
