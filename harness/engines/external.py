@@ -18,6 +18,7 @@ import math
 import shlex
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import ClassVar, Protocol
 
@@ -30,6 +31,15 @@ from beadcol.harness.engines.twin import error_columns
 from beadcol.harness.scene import Scene
 from beadcol.reference_solver import accuracy
 from beadcol.reference_solver.response import response_from_samples
+
+
+def reason(express: Callable, *args) -> str:
+    """Why a code cannot express something: the ValueError ``express(*args)`` raises, or ''."""
+    try:
+        express(*args)
+    except ValueError as err:
+        return str(err)
+    return ""
 
 
 class Inputs(Protocol):
@@ -172,19 +182,6 @@ class ExternalCode(Engine):
     def command_text(cls) -> str:
         """``commands`` as one shell-quoted line ('' when none)."""
         return shlex.join(cls.commands())
-
-    @classmethod
-    def check(cls, scene: Scene) -> None:
-        """Raise ValueError saying what of the scene the code cannot express (default: none)."""
-
-    @classmethod
-    def lacks(cls, scene: Scene) -> str:
-        """Why the code cannot express the scene ('' when it can): ``check``'s ValueError."""
-        try:
-            cls.check(scene)
-        except ValueError as err:
-            return str(err)
-        return ""
 
     @classmethod
     def scheme_of(cls, scene: Scene) -> str:

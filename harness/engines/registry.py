@@ -69,7 +69,10 @@ ENGINES_FILE = "BEADCOL_ENGINES"  # environment variable: the engines file (name
 
 # The kinds of engine an engines file names: kind -> "module:class" whose ``configure(name,
 # table, where)`` returns the engine of one ``[engine.NAME]`` table (imported when named).
-KINDS = {"lammps-executable": "beadcol.harness.engines.lammps.executable:LammpsExecutable"}
+KINDS = {
+    "lammps-executable": "beadcol.harness.engines.lammps.executable:LammpsExecutable",
+    "command": "beadcol.harness.engines.command.engine:CommandEngine",
+}
 ENGINE_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
 MAX_TIMEOUT_S = 1e7  # s: a time limit beyond this is a mistake (inf, a typo)
 

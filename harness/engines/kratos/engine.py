@@ -24,7 +24,7 @@ import numpy as np
 
 from beadcol.harness.engines import schemes
 from beadcol.harness.engines.base import Row
-from beadcol.harness.engines.external import ExternalCode, read_record, time_loop
+from beadcol.harness.engines.external import ExternalCode, read_record, reason, time_loop
 from beadcol.harness.engines.kratos.inputs import Inputs, check, write_inputs
 from beadcol.harness.engines.process import TransientProbe, ask, failure, probe_cache, run_code
 from beadcol.harness.scene import Scene
@@ -80,9 +80,9 @@ class KratosEngine(ExternalCode):
         return _probe()
 
     @classmethod
-    def check(cls, scene: Scene) -> None:
-        """Refuse a bead drive, a ramp, a law KRATOS lacks (``inputs.check``)."""
-        check(scene)
+    def lacks(cls, scene: Scene) -> str:
+        """Why KRATOS cannot express the scene: a bead drive, a ramp, a law (``inputs.check``)."""
+        return reason(check, scene)
 
     @classmethod
     def info(cls) -> list[str]:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from beadcol.harness.engines.base import Row
-from beadcol.harness.engines.external import ExternalCode
+from beadcol.harness.engines.external import ExternalCode, reason
 from beadcol.harness.engines.lammps.inputs import (
     PAIR_STYLES,
     Deck,
@@ -104,9 +104,9 @@ class LammpsEngine(ExternalCode):
         return row
 
     @classmethod
-    def check(cls, scene: Scene) -> None:
-        """Refuse a law the pair style lacks, a ramped wall (``deck.check``)."""
-        check(scene)
+    def lacks(cls, scene: Scene) -> str:
+        """Why LAMMPS cannot express the scene: a law the pair style lacks, a ramped wall."""
+        return reason(check, scene)
 
     def simulate(self, deck: Deck) -> tuple[np.ndarray, np.ndarray | None]:
         """Run the deck in this process; the recorded top heights (and the bead's below)."""

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from beadcol.harness.engines import schemes
-from beadcol.harness.engines.external import ExternalCode, read_numbers
+from beadcol.harness.engines.external import ExternalCode, read_numbers, reason
 from beadcol.harness.engines.liggghts.inputs import LAWS, Deck, law_values, render
 from beadcol.harness.engines.process import (
     TransientProbe,
@@ -126,13 +126,11 @@ class LiggghtsEngine(ExternalCode):
         return cls.scheme if scene.drive.kind == "wall" else schemes.VERLET
 
     @classmethod
-    def check(cls, scene: Scene) -> None:
-        """Refuse a ramped drive and a law LIGGGHTS does not express."""
+    def lacks(cls, scene: Scene) -> str:
+        """Why LIGGGHTS cannot express the scene: a ramped drive, a law it lacks."""
         if scene.drive.ramp_periods > 0:
-            raise ValueError(
-                "the LIGGGHTS deck does not ramp the drive: set drive.ramp_periods = 0"
-            )
-        law_values(scene.column, scene.drive.kind)
+            return "the LIGGGHTS deck does not ramp the drive: set drive.ramp_periods = 0"
+        return reason(law_values, scene.column, scene.drive.kind)
 
     @classmethod
     def commands(cls) -> list[str]:

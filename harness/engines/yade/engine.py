@@ -26,7 +26,7 @@ import numpy as np
 
 from beadcol.harness.engines import schemes
 from beadcol.harness.engines.base import Row
-from beadcol.harness.engines.external import ExternalCode, read_record, time_loop
+from beadcol.harness.engines.external import ExternalCode, read_record, reason, time_loop
 from beadcol.harness.engines.process import (
     TransientProbe,
     ask,
@@ -86,9 +86,9 @@ class YadeEngine(ExternalCode):
         return _probe()
 
     @classmethod
-    def check(cls, scene: Scene) -> None:
-        """Refuse a law Yade does not express (``inputs.yade_coefficients``)."""
-        yade_coefficients(scene.column, scene.drive.kind)
+    def lacks(cls, scene: Scene) -> str:
+        """Why Yade cannot express the scene: a law it lacks (``inputs.yade_coefficients``)."""
+        return reason(yade_coefficients, scene.column, scene.drive.kind)
 
     @classmethod
     def commands(cls) -> list[str]:
