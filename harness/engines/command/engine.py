@@ -163,12 +163,12 @@ def read_output(record: Path, inputs: Inputs) -> tuple[np.ndarray, np.ndarray | 
     if bad.size:
         row = bad[0]
         raise RuntimeError(f"record {name}: a non-finite number in data row {row + 1} "
-                           f"({' '.join(map(repr, values[row].tolist()))})")  # fmt: skip
+                           f"({' '.join(f'{x:.17g}' for x in values[row])})")  # fmt: skip
     wrong = np.flatnonzero(values[:, 0] != expected)
     if wrong.size:
         row = wrong[0]
         raise RuntimeError(f"record {name}: data row {row + 1} is step "
-                           f"{one_line(repr(values[row, 0]), 40)}, expected step "
+                           f"{values[row, 0]:.17g}, expected step "
                            f"{expected[row]} (steps {first} to {steps})")  # fmt: skip
     z = np.empty((steps + 1, columns - 1))
     z[first:] = values[:, 1:]
