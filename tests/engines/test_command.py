@@ -26,6 +26,7 @@ from beadcol.harness.engines.registry import ENGINES_FILE, read_engines_file
 from beadcol.harness.engines.schemes import SCHEMES, VERLET
 from beadcol.harness.reader import InputError
 from beadcol.harness.shipped import shipped_path
+from beadcol.reference_solver.response import response_from_samples
 from beadcol.reference_solver.solver import schedule
 
 SOURCE = Path(__file__).with_name("column_verlet.c")
@@ -83,17 +84,35 @@ def hooke(**drive):
     })  # fmt: skip
 
 
+def bouncing():
+    """3 beads on a wall at Gamma = 2: the top contacts open every period."""
+    return scene_from_dict({
+        "column": {"n_beads": 3, "length": 1.5, "kappa": 2000.0, "b": 0.3, "density": 2500.0,
+                   "clip_attractive": True},
+        "drive": {"kind": "wall", "Gamma": 2.0, "Omega": 3.0},
+        "run": {"transient_periods": 4, "periods": 4, "steady": False},
+        "measure": {"trajectory": True},
+    })  # fmt: skip
+
+
 SCENES = {  # name -> scene
-    "paper": lambda: paper(),
-    "hooke": lambda: hooke(),
+    "paper": paper,
+    "hooke": hooke,
     "wall": lambda: load_scene(shipped_path("scene", "wall"), SHORT, "wall"),
+    "ramp": lambda: load_scene(  # restitution Hertz (q = 1/4), clipped, a ramp, bead drive
+        shipped_path("scene", "glass_restitution"),
+        [*SHORT, "drive.ramp_periods=2", "drive.Gamma=0.5"],
+        "glass_restitution",
+    ),
+    "bouncing": bouncing,
 }
 
 
 @pytest.mark.parametrize("which", list(SCENES))
 def test_c_program_matches_native(tmp_path, monkeypatch, program, which):
     """paper: N = 100, b = 0.03, Omega = 1, bead drive; hooke; wall: the paper's column on a
-    wall, b = 0.01. Measured (gcc 12, -O2): R^-1 within 5e-14 of native's, z(t) within one
+    wall, b = 0.01; ramp: glass beads, restitution Hertz, clipped, a ramp; bouncing: 3 beads
+    whose top contacts open. Measured (gcc 12, -O2): R^-1 within 5e-14 of native's, z(t) within one
     spacing of doubles at the top's height (7e-11 A0 at 38 m)."""
     sc = SCENES[which]()
     engines(tmp_path, monkeypatch, [program])
@@ -117,7 +136,35 @@ def test_c_program_matches_native(tmp_path, monkeypatch, program, which):
     assert dz < ATOL_Z
     assert abs(row["response_phase"] - native["response_phase"]) < RTOL_R
     assert row["separated"] == native["separated"]
+    assert row["separation_time"] == native["separation_time"] or not native["separated"]
+    assert native["separated"] == (which == "bouncing")
     assert validate(tmp_path) == 1
+
+
+def test_the_record_of_heights_limits_small_amplitudes(tmp_path, monkeypatch, program):
+    """At A0 = 1e-7 m the program's heights (38 m, spacing eps H = 7e-15 m) carry 7e-8 A0 per
+    sample: R^-1 moves from native's (measured on u in the kernel) by about 1e-10, while it is
+    native's own trajectory, rounded to heights as the program's, to the last bits: the
+    arithmetic agrees, the record's resolution is what falls short of 1e-12 there."""
+    sc = paper("drive.amplitude=1e-7", "run.transient_periods=1", "run.periods=2")
+    engines(tmp_path, monkeypatch, [program])
+    row, z = run_engine("cv", sc, tmp_path)
+    native, z_native = run_engine("native", sc, tmp_path)
+    assert row["status"] == "ok", row["message"]
+    dt, _, _, n0, _ = schedule(sc.column, sc.drive, sc.run)
+    drv = sc.drive
+    u = z_native[n0:] - sc.column.rest_heights(drv.kind)[-1]
+    own = response_from_samples(u, n0, dt, drv.omega, drv.phase, drv.amplitude, "hann")[0]
+    rel_row = abs(row["reciprocal_response"] / native["reciprocal_response"] - 1)
+    rel_own = abs(row["reciprocal_response"] / own - 1)
+    eps_h = float(np.spacing(z_native.max())) / drv.amplitude
+    print(
+        f"A0 = 1e-7: R^-1 {rel_row:.2g} from native's, {rel_own:.2g} from native's heights; "
+        f"z(t) {np.max(np.abs(z - z_native)) / drv.amplitude:.2g} A0; eps H / A0 {eps_h:.2g}"
+    )
+    assert rel_own < 1e-14
+    assert 1e-12 < rel_row < eps_h
+    assert np.max(np.abs(z - z_native)) <= 2 * eps_h * drv.amplitude
 
 
 def test_one_percent_in_k_fails_the_comparison(tmp_path, monkeypatch, program):
@@ -296,4 +343,4 @@ def test_every_input_file_validates(tmp_path):
         write_inputs(SCENES[which](), tmp_path / which, VERLET)
     for name in ("glass", "glass_restitution", "stiff_column"):
         write_inputs(load_scene(shipped_path("scene", name), (), name), tmp_path / name, VERLET)
-    assert validate(tmp_path) == count + len(SCENES) + 3 == 46
+    assert validate(tmp_path) == count + len(SCENES) + 3 == 48
