@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Install from Debian the DEM codes beadcol drives that are missing here (needs root):
 # LAMMPS (lmp) with Open MPI (mpirun), LIGGGHTS-PUBLIC (liggghts), Yade (yade, ~740 MB);
-# chromium for the report page's browser test (tests/test_page.py, through Playwright).
+# chromium for the report page's browser test (tests/cli/test_page.py, through Playwright).
 # KRATOS DEM comes from PyPI with the test extras (pip install -e '.[test]').
 set -euo pipefail
 missing=()

@@ -229,6 +229,11 @@ def _read_rows(path: Path) -> tuple[list, list]:
         return list(reader.fieldnames or []), list(reader)
 
 
+def verdict_failed(stdout: str) -> bool:
+    """Whether a command's verdict line says a gating comparison failed (its exit is 1)."""
+    return any(line.startswith("FAIL: ") for line in stdout.splitlines())
+
+
 def judge(inp: Input, folder: Path, code, stdout: str, stderr: str) -> str:
     """The problem with one outcome, or "" when it keeps the rule."""
     if code == TIMED_OUT:
@@ -257,6 +262,8 @@ def judge(inp: Input, folder: Path, code, stdout: str, stderr: str) -> str:
         if missing:
             return f"EXIT {code}: {name} lacks the columns {', '.join(missing[:6])}"
         if inp.rows is not None and name == inp.results[0]:
+            if code == 1 and verdict_failed(stdout):  # a gating comparison failed: exit 1 too
+                code = 1 if any(r["status"] == "failed" for r in rows) else 0
             problem = inp.rows(rows, code)
             if problem:
                 return problem

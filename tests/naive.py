@@ -1,10 +1,10 @@
-"""A slow, plain-numpy twin of the native column integrator, written from MODEL.md.
+"""A slow, plain-numpy twin of the native column integrator, written from the model.
 
-It is the test oracle of ``tests/test_native.py``: obviously correct rather than fast. It
+It is the test oracle of ``tests/unit/test_native.py``: obviously correct rather than fast. It
 shares only the rest state and the contact prefactors with the project
 (``Column.rest_overlaps``, ``Column.contact_prefactors``); the drive law, the contact law and
-the time stepping are written out here from MODEL.md sections 1, 4, 5 and LAMMPS.md
-section 3.2.
+the time stepping are written out here from the equations of motion (docs/scenes.md) and
+LAMMPS' velocity-Verlet order (fix nve: half kick, drift, force, half kick).
 
 State (the native solver's definition, so trajectories compare one to one): displacements
 ``u[j]``, j = 0..N, from the rest state (``u[0]`` the driver) and velocities ``v[j]``.

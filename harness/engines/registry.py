@@ -111,7 +111,7 @@ def read_engines_file(path: str | Path) -> dict[str, type[Engine]]:
         if not isinstance(spec, dict):
             raise InputError(f"{where}: must be a table")
         kind = spec.get("kind")
-        if kind not in KINDS:
+        if not isinstance(kind, str) or kind not in KINDS:
             known = " or ".join(repr(k) for k in KINDS)
             raise InputError(f"{where}.kind: must be {known}, got {kind!r}")
         cls: Any = _load(KINDS[kind], where)  # each kind's class has ``configure``

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from test_report import _assert_image
+from support import assert_image
 
 from beadcol.harness.campaigns.campaign import load_campaign
 from beadcol.harness.campaigns.regress import compare, make_baseline
@@ -149,13 +149,13 @@ def test_unwrap_lag_follows_resonances():
 
 
 def test_response_and_phase_figures(frame, tmp_path):
-    _assert_image(response_figure(frame, tmp_path / "response.png"))
-    _assert_image(phase_figure(frame, tmp_path / "phase.png"))
+    assert_image(response_figure(frame, tmp_path / "response.png"))
+    assert_image(phase_figure(frame, tmp_path / "phase.png"))
 
 
 def test_agreement_and_matrix_figures(table, tmp_path):
-    _assert_image(agreement_figure(table, tmp_path / "agreement.png"), min_height=600)
-    _assert_image(matrix_figure(table, tmp_path / "matrix.png"))
+    assert_image(agreement_figure(table, tmp_path / "agreement.png"), min_height=600)
+    assert_image(matrix_figure(table, tmp_path / "matrix.png"))
     engines, cells = pair_cells(table)
     assert engines == ["native", "native-secant", "linear", "bessel"]
     assert ("native", "native-secant") in cells  # the twin pair is drawn
@@ -182,7 +182,7 @@ def test_figures_of_a_table_read_back_from_csv(folder, table, tmp_path):
     table.to_csv(tmp_path / "agreement.csv", index=False)
     again = pd.read_csv(tmp_path / "agreement.csv")
     assert verdict_line(comparisons(again)) == verdict_line(comparisons(table))
-    _assert_image(matrix_figure(again, tmp_path / "matrix.png"))
+    assert_image(matrix_figure(again, tmp_path / "matrix.png"))
 
 
 def test_empty_agreement_draws_a_failed_verdict(tmp_path):
@@ -214,16 +214,16 @@ def scene_runs(tmp_path_factory):
 
 def test_scene_response_figure(scene_runs, tmp_path):
     scene, rows, _ = scene_runs
-    _assert_image(scene_response_figure(scene, rows, tmp_path / "response.png"))
+    assert_image(scene_response_figure(scene, rows, tmp_path / "response.png"))
 
 
 def test_trajectory_figure(scene_runs, tmp_path):
     scene, _, trajectories = scene_runs
     assert {"native", "native-secant"} <= set(trajectories)
     path = trajectory_figure(trajectories, scene.drive.amplitude, tmp_path / "traj.png")
-    _assert_image(path)
+    assert_image(path)
     alone = {"native": trajectories["native"]}
-    _assert_image(trajectory_figure(alone, scene.drive.amplitude, tmp_path / "alone.png"))
+    assert_image(trajectory_figure(alone, scene.drive.amplitude, tmp_path / "alone.png"))
 
 
 # --- regression ---------------------------------------------------------------------------
@@ -237,14 +237,14 @@ def test_regression_figure(folder, tmp_path):
     ratios = regression_ratios(table)
     assert (ratios[table.engine == "native"] == 0).all()  # the same rows: exact
     assert ((ratios <= 1) == ~table.moved.astype(bool)).all()  # the twin: within truncation
-    _assert_image(regression_figure(table, tmp_path / "regression.png"))
+    assert_image(regression_figure(table, tmp_path / "regression.png"))
     moved = table.copy()
     moved.loc[0, ["difference", "moved"]] = [1.0, True]
     moved.loc[1, ["now", "difference", "moved", "why"]] = [math.nan, math.nan, True, "missing"]
     ratios = regression_ratios(moved)
     assert ratios[0] > 1
     assert math.isnan(ratios[1])
-    _assert_image(regression_figure(moved, tmp_path / "moved.png"))
+    assert_image(regression_figure(moved, tmp_path / "moved.png"))
 
 
 # --- collisions ---------------------------------------------------------------------------
@@ -266,4 +266,4 @@ def test_collisions_figure_of_native_impacts(tmp_path):
     assert set(frame.status) == {"ok"}
     error = (frame.restitution - frame.reference_restitution).abs()
     assert error[frame.law == "hertz"].max() < 1e-5  # visible only on a log axis
-    _assert_image(impacts.figure(frame, tmp_path / "collisions.png"))
+    assert_image(impacts.figure(frame, tmp_path / "collisions.png"))

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from matplotlib.image import imread
+from support import assert_image
 
 from beadcol.harness.campaigns.campaign import load_campaign
 from beadcol.harness.campaigns.sweep import sweep
@@ -40,18 +40,6 @@ RESPONSE_FILES = {"report_results.csv", "agreement.csv", "agreement_summary.csv"
                   "index.html", "matrix.png", "phase.png"}  # fmt: skip
 
 
-def _assert_image(path, min_height=300, min_width=500):
-    """A real PNG of at least that size (pixels), not blank (tests of every figure use it)."""
-    assert path.is_file(), path
-    assert path.stat().st_size > 20_000, (path, path.stat().st_size)
-    image = imread(path)
-    assert image.ndim == 3, path
-    assert image.shape[2] in (3, 4), path
-    assert image.shape[0] >= min_height, (path, image.shape)
-    assert image.shape[1] >= min_width, (path, image.shape)
-    assert image[..., :3].std() > 0.01, f"{path} is blank"
-
-
 @pytest.fixture(scope="module")
 def campaign_folder(tmp_path_factory):
     """A real campaign folder: the sweep of a 10-bead paper scene at three Omega."""
@@ -70,7 +58,7 @@ def test_report_of_a_real_sweep(campaign_folder):
     assert all(p.parent == campaign_folder and p.stat().st_size > 0 for p in written)
     assert (campaign_folder / "results.csv").is_file()
     for name in ("response.png", "agreement.png"):
-        _assert_image(campaign_folder / name)
+        assert_image(campaign_folder / name)
 
     tidy = pd.read_csv(campaign_folder / "report_results.csv")
     assert len(tidy) == 3 * len(OMEGAS)
@@ -159,7 +147,7 @@ def test_onset_report_from_hand_made_rows(tmp_path):
     written = {p.name for p in report(tmp_path)[0]}
     assert written == (RESPONSE_FILES - {"phase.png"}) | {"onset.csv", "onset.png"}
     for name in ("onset.png", "response.png", "agreement.png"):
-        _assert_image(tmp_path / name)
+        assert_image(tmp_path / name)
 
     onset = pd.read_csv(tmp_path / "onset.csv", keep_default_na=False, na_values=[""])
     assert len(onset) == 12
@@ -201,7 +189,7 @@ def test_single_omega_absent_engines_and_failures(tmp_path):
     before = (tmp_path / "results.csv").read_text()
     assert {p.name for p in report(tmp_path)[0]} == RESPONSE_FILES
     assert (tmp_path / "results.csv").read_text() == before
-    _assert_image(tmp_path / "response.png")
+    assert_image(tmp_path / "response.png")
     summary = pd.read_csv(tmp_path / "agreement_summary.csv").set_index(["engine_a", "engine_b"])
     assert summary.loc[("native", "linear"), "not_compared"] == 1
     assert summary.loc[("linear", "bessel"), "passed"] == 0  # 0.06 apart, 0.033 allowed

@@ -9,7 +9,7 @@ import fnmatch
 import tomllib
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TOP = ("reference_solver", "harness", "lammps_inputs")
 
 

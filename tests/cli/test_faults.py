@@ -16,10 +16,9 @@ import time
 from pathlib import Path
 
 import pytest
+from support import REPO, beadcol, children, wait_gone, workers
 from test_sweep import (
-    REPO,
     assert_same_values,
-    beadcol,
     by_key,
     campaign_keys,
     campaign_text,
@@ -60,56 +59,6 @@ MANY = campaign_text(
 def sweep_command(campaign: Path, out: Path) -> list[str]:
     return [sys.executable, "-m", "beadcol", "sweep", str(campaign), "--out", str(out),
             "--workers", "2"]  # fmt: skip
-
-
-def children(pid: int) -> set[int]:
-    """Every living descendant of a process (from /proc)."""
-    parents = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if fields[0] != "Z":
-                parents[int(entry.name)] = int(fields[1])
-    found, frontier = set(), {pid}
-    while frontier:
-        frontier = {p for p, ppid in parents.items() if ppid in frontier} - found
-        found |= frontier
-    return found
-
-
-def workers(pid: int) -> list[int]:
-    """The worker processes (multiprocessing spawn) of a sweep."""
-    out = []
-    for child in children(pid):
-        try:
-            if b"spawn_main" in Path(f"/proc/{child}/cmdline").read_bytes():
-                out.append(child)
-        except OSError:
-            continue
-    return sorted(out)
-
-
-def alive(pids: set[int]) -> set[int]:
-    """The processes of pids that still run (zombies count as ended)."""
-    out = set()
-    for pid in pids:
-        try:
-            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-        except (OSError, IndexError):
-            continue
-        if state != "Z":
-            out.add(pid)
-    return out
-
-
-def wait_gone(pids: set[int], seconds: float = 15) -> set[int]:
-    deadline = time.monotonic() + seconds
-    while alive(pids) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return alive(pids)
 
 
 def wait_for(condition, proc, seconds: float = 90) -> None:

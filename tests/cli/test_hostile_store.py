@@ -35,17 +35,9 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from support import REPO, beadcol
 from test_hostile import SHRINK, SMALL, refused
-from test_sweep import (
-    REPO,
-    beadcol,
-    by_key,
-    campaign_keys,
-    campaign_text,
-    result_rows,
-    sweep_ok,
-    write,
-)
+from test_sweep import by_key, campaign_keys, campaign_text, result_rows, sweep_ok, write
 
 from beadcol.harness.engines.registry import ENGINES_FILE
 

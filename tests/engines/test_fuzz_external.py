@@ -5,7 +5,7 @@ of printable text), or with exit 2 and exactly one line on stderr naming the eng
 (or the ``--engine`` flag) and nothing written; never a traceback or ``internal error``,
 never a hang beyond the time limit, and no process of the code left running after it.
 
-Generated inputs (hypothesis), in the style of ``tests/test_fuzz.py`` (in-process calls of
+Generated inputs (hypothesis), in the style of ``tests/cli/test_fuzz.py`` (in-process calls of
 ``beadcol.harness.cli.main``, a fresh folder each, a time limit per input):
 
 - engines files: random names (built-ins' and plug-ins' included), keys, kinds, commands
@@ -49,7 +49,7 @@ from fuzz_judge import TIMED_OUT
 from fuzz_judge import invoke as fuzz_invoke
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
-from test_faults import alive
+from support import alive
 
 from beadcol.harness.engines import process as external
 from beadcol.harness.engines.registry import ENGINES_FILE

@@ -25,8 +25,7 @@ import time
 from pathlib import Path
 
 import pytest
-from test_faults import wait_gone
-from test_sweep import REPO
+from support import REPO, wait_gone
 
 SMALL = [
     "--set=column.n_beads=5",

@@ -18,7 +18,7 @@ from beadcol.harness.engines.tolerance import EPS, ROUNDOFF_SAFETY
 from beadcol.harness.reader import InputError
 from beadcol.harness.report.agreement import pair_agreement
 
-TESTS = Path(__file__).parent
+TESTS = Path(__file__).resolve().parents[1]
 REPO = TESTS.parent
 SCHEMA = json.loads((REPO / "harness/data/schemas/summary.schema.json").read_text())
 PLANTED = ["native", "planted:ScaledModulus", "planted:ShiftedPhase", "linear"]

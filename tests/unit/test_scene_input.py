@@ -1,9 +1,10 @@
 """Bad scene input through the real command line: exit 2, one line naming file and key.
 
 Every case runs ``python -m beadcol run`` as a subprocess on a small valid scene (the
-paper's scene with 5 beads and 3 drive periods) changed in one way, and checks CONTRACT.md's
-promise for bad input: exit status 2, exactly one line on stderr that names the file (or the
-command-line option) and the offending key, no traceback, and no result file written.
+paper's scene with 5 beads and 3 drive periods) changed in one way, and checks the promise
+for bad input (README, exit codes): exit status 2, exactly one line on stderr that names
+the file (or the command-line option) and the offending key, no traceback, and no result
+file written.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from pathlib import Path
 import pytest
 from conftest import CONTRACT_COLUMNS, to_toml
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 # scenes/paper.toml, shrunk to run in a fraction of a second.
 BASE = {
@@ -218,7 +219,7 @@ def outcomes(request, tmp_path_factory):
 
 
 def _check_bad_input(case: Case, outcome) -> None:
-    """The CONTRACT.md promise for bad input."""
+    """The promise for bad input (exit 2, one line naming file and key)."""
     result, scene_path, out = outcome
     assert result.returncode == 2, (result.returncode, result.stdout, result.stderr)
     assert "Traceback" not in result.stderr, result.stderr

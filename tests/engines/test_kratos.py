@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from conftest import to_toml
-from test_sweep import beadcol
+from support import beadcol
 
 from beadcol.harness import engines
 from beadcol.harness.engines.external import measure_heights

@@ -16,7 +16,8 @@ import time
 from pathlib import Path
 
 import pytest
-from test_sweep import REPO, beadcol, by_key, campaign_keys, campaign_text, result_rows
+from support import REPO, beadcol
+from test_sweep import by_key, campaign_keys, campaign_text, result_rows
 
 SMALL = {
     "column.n_beads": 5,
@@ -187,7 +188,7 @@ def test_report_of_an_empty_or_truncated_table(tmp_path, text):
 
 
 def test_ctrl_c_ends_with_one_line_and_no_process_left(tmp_path):
-    from test_faults import children, wait_gone, workers
+    from support import children, wait_gone, workers
 
     slow = SMALL | {"column.n_beads": 20, "run.transient_periods": 20, "run.periods": 600}
     axes = [{"key": "drive.Omega", "start": 1.0, "stop": 2.0, "num": 12}]

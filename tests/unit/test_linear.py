@@ -18,7 +18,7 @@ from beadcol.reference_solver.linear import (
     top_response,
 )
 
-OMEGA_1 = 1.7870817497  # first zero of the continuum R^{-1} (MODEL.md section 3)
+OMEGA_1 = 1.7870817497  # first zero of the continuum R^{-1} (Poeschel and Schwager 1998)
 RINV_AT_1 = 0.6290921483  # continuum R^{-1}(Omega = 1), undamped
 
 
@@ -246,7 +246,7 @@ def _response_errors(convention, kind, b, Omega=1.0):
 
 
 def test_continuum_eigenfrequency_bead_paper():
-    # Observed: order 0.998, relative error -0.4165/N (MODEL.md: ~0.42/N), from below.
+    # Observed: order 0.998, relative error -0.4165/N (expected: about 0.42/N), from below.
     err = _eig_errors("paper", "bead")
     assert np.all(err < 0)
     assert 0.95 <= _order(NS, err) <= 1.05

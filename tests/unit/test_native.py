@@ -3,9 +3,10 @@
 * Trajectories: the numba kernel and ``tests/naive.py`` integrate the same equations with the
   same velocity-Verlet sequence (LAMMPS' order), so their top-bead trajectories, final states,
   responses and separation times must agree to round-off.
-* Contact anchors (MODEL.md section 6) on a single bead hitting the immovable driver without
-  gravity: energy error of order dt^2, elastic rebound, the Mueller-Poeschel restitution of
-  clipped viscoelastic collisions and the lower restitution of the unclipped law.
+* Contact anchors (the Hertz impact's closed forms) on a single bead hitting the immovable
+  driver without gravity: energy error of order dt^2, elastic rebound, the Mueller-Poeschel
+  restitution of clipped viscoelastic collisions and the lower restitution of the unclipped
+  law.
 * Memory: a response-only run stores nothing per step.
 
 Scenes: glass beads (R = 1 mm, 2500 kg/m^3), mu = 1e10 Pa, driven at 200 Hz with the
@@ -258,7 +259,7 @@ def collide(beta_star: float, clipped: bool, steps_per_tc: float, v: float = V_R
     column = Column(1, RADIUS, DENSITY, MU, alpha=alpha, gravity=0.0, clip_attractive=clipped)
     xi_max = (5.0 * mass * v * v / (4.0 * rho)) ** 0.4
     t_c = 2.9432 * xi_max / v
-    # the same t_c from MODEL.md's form with E_eff sqrt(R_eff) = (3/4) rho
+    # the same t_c from the closed form with E_eff sqrt(R_eff) = (3/4) rho
     assert t_c == pytest.approx(HERTZ_TIME * (mass**2 / ((0.75 * rho) ** 2 * v)) ** 0.2, rel=1e-4)
     dt = t_c / steps_per_tc
     state = ColumnState(column, StillDrive("bead", 0.0, 1.0), dt)
@@ -317,7 +318,7 @@ def test_clipped_restitution_matches_pade(beta_star):
 
 
 def test_unclipped_restitution_is_lower():
-    """Unclipped: the attractive tail lowers eps by 3.6 % at beta* = 0.5 (MODEL.md s. 6)."""
+    """Unclipped: the attractive tail lowers eps by 3.6 % at beta* = 0.5 (known result)."""
     clipped = collide(0.5, True, 500.0).restitution
     unclipped = collide(0.5, False, 500.0).restitution
     assert unclipped < clipped

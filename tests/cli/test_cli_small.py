@@ -19,7 +19,7 @@ from beadcol.harness import cli
 from beadcol.harness.cli import about
 from beadcol.harness.progress import ENV, bars_allowed
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def beadcol_cmd(*args, env=None, timeout=120) -> subprocess.CompletedProcess:
@@ -288,3 +288,16 @@ def test_info_prints_the_resolved_path_of_each_command(tmp_path):
     assert path.is_absolute()
     assert path.samefile(program)
     assert "path of beadcol-no-such-program: not found" in lines
+
+
+@pytest.mark.parametrize("kind", ["[]", "{}", "3", '"lammps"'])
+def test_an_engines_file_kind_of_any_type_is_refused_on_one_line(tmp_path, kind):
+    """``kind = []`` in an engines file was an internal error (unhashable list); any kind
+    that is not one of registry.KINDS is exit 2 with one line naming the file and key."""
+    engines = tmp_path / "e.toml"
+    engines.write_text(f'[engine.mine]\nkind = {kind}\ncommand = ["x"]\n')
+    done = subprocess.run([sys.executable, "-m", "beadcol", "--engines", str(engines), "info"],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.count("\n") == 1
+    assert f"{engines}: engine.mine.kind: must be 'lammps-executable' or 'command'" in done.stderr

@@ -26,10 +26,10 @@ from importlib import metadata
 from pathlib import Path
 
 import pytest
+from support import REPO, beadcol
 
 from beadcol.harness.shipped import shipped_path
 
-REPO = Path(__file__).resolve().parents[1]
 SCENE = shipped_path("scene", "paper")
 
 # The columns that must not depend on how (or in how many goes) a case was run.
@@ -72,12 +72,6 @@ FAILING = campaign_text(
 def write(path: Path, text: str) -> Path:
     path.write_text(text)
     return path
-
-
-def beadcol(*args, timeout: float = 120) -> subprocess.CompletedProcess:
-    """``beadcol ARGS`` as a subprocess of this interpreter, in the repository."""
-    return subprocess.run([sys.executable, "-m", "beadcol", *map(str, args)], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout)  # fmt: skip
 
 
 def sweep_ok(campaign: Path, out: Path, *extra) -> subprocess.CompletedProcess:

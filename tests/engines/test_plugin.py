@@ -26,7 +26,7 @@ from beadcol.harness.engines import registry
 from beadcol.harness.engines.tolerance import TOLERANCES, tolerance
 from beadcol.harness.shipped import shipped_path
 
-PLUGIN = Path(__file__).parent / "plugin"
+PLUGIN = Path(__file__).resolve().parents[1] / "plugin"
 # A small paper column: 8 beads, L = 4 m (R = 0.25 m), b = 0.03, A0 = 1e-4 m.
 SMALL = ["column.n_beads=8", "column.length=4.0", "run.transient_periods=10",
          "run.periods=10"]  # fmt: skip
@@ -73,7 +73,7 @@ def beadcol(site, tmp_path):
 
 def test_docs_show_this_plugin():
     """docs/engines.md shows the distribution's files and the campaigns of these tests."""
-    doc = (Path(__file__).parents[1] / "docs" / "engines.md").read_text()
+    doc = (Path(__file__).parents[2] / "docs" / "engines.md").read_text()
     for name, lang in (("pyproject.toml", "toml"), ("src/beadcol_toy/__init__.py", "python")):
         assert f"```{lang}\n{(PLUGIN / name).read_text()}```\n" in doc, name
     assert CAMPAIGN.strip() in doc

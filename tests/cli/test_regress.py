@@ -12,7 +12,7 @@ from junitparser import JUnitXml
 
 from beadcol.harness.shipped import shipped_path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 CAMPAIGN = shipped_path("campaign", "lammps_regression")
 BASELINE = shipped_path("baseline", "lammps_regression")
 SCHEMA = json.loads((ROOT / "harness/data/schemas/summary.schema.json").read_text())

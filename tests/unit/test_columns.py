@@ -15,7 +15,7 @@ from beadcol.harness.scene import Scene
 from beadcol.harness.studies.stability.rows import RUN_KEYS
 from beadcol.reference_solver.solver import Result
 
-RESULTS_MD = Path(__file__).resolve().parents[1] / "docs" / "results.md"
+RESULTS_MD = Path(__file__).resolve().parents[2] / "docs" / "results.md"
 HEADER = "| column | unit | meaning |"
 # The columns a stored row has had to have, of their type, since stores were checked: a column
 # added to this set would refuse the stores written before it.

@@ -12,7 +12,7 @@ import shutil
 
 import numpy as np
 import pytest
-from test_sweep import beadcol
+from support import beadcol
 
 LMP = shutil.which("lmp")
 pytestmark = pytest.mark.code("lmp")
