@@ -31,16 +31,22 @@ from typing import ClassVar
 import numpy as np
 
 from beadcol.harness.engines.base import Outcome
-from beadcol.harness.engines.command.inputs import INPUT, OUTPUT, Inputs, write_inputs
-from beadcol.harness.engines.external import ExternalCode, read_numbers
+from beadcol.harness.engines.external import ExternalCode
 from beadcol.harness.engines.process import one_line, resolve, run_code
+from beadcol.harness.engines.protocol import (
+    INPUT,
+    OUTPUT,
+    Inputs,
+    code_line,
+    read_output,
+    write_inputs,
+)
 from beadcol.harness.engines.registry import command_of, timeout_of
 from beadcol.harness.engines.schemes import SCHEMES
 from beadcol.harness.reader import InputError
 from beadcol.harness.scene import Scene
 
 KEYS = ("command", "kind", "scheme", "timeout_s")
-HEADER_LINES = 1000  # at most this many '#' lines are read for the ``# code`` line
 
 
 def scheme_of_table(spec: dict, where: str) -> str:
@@ -124,53 +130,3 @@ class CommandEngine(ExternalCode):
             raise RuntimeError(f"{done.status}: {done.last_lines() or 'no output'}")
         self.code_version = code_line(record)
         return read_output(record, inputs)
-
-
-def code_line(record: Path) -> str:
-    """Return NAME VERSION of a record's ``# code NAME VERSION`` header line ('' if none)."""
-    if not record.is_file():
-        return ""
-    with open(record, "rb") as f:
-        for _, raw in zip(range(HEADER_LINES), f, strict=False):
-            line = raw.decode("utf-8", "replace").strip()
-            if not line.startswith("#"):
-                break
-            words = line[1:].split()
-            if len(words) >= 2 and words[0] == "code":
-                return one_line(" ".join(words[1:]), 120)
-    return ""
-
-
-def read_output(record: Path, inputs: Inputs) -> tuple[np.ndarray, np.ndarray | None]:
-    """Return the heights (m) at steps 0..steps of a record ``STEP Z_TOP [Z_BELOW]``.
-
-    The record holds steps first_recorded..steps; the earlier samples are copies of the
-    first. RuntimeError: missing, not a table of numbers, other rows, columns or steps,
-    non-finite numbers.
-    """
-    name, first, steps = record.name, inputs.first_recorded, inputs.steps
-    expected = np.arange(first, steps + 1)
-    values = read_numbers(record, expected.size)
-    if values.shape[0] != expected.size:
-        raise RuntimeError(f"record {name} has {values.shape[0]} rows, expected "
-                           f"{expected.size} (steps {first} to {steps})")  # fmt: skip
-    columns = 2 + inputs.below
-    if values.shape[1] != columns:
-        layout = "STEP Z_TOP Z_BELOW" if inputs.below else "STEP Z_TOP"
-        raise RuntimeError(f"record {name} has {values.shape[1]} columns, expected "
-                           f"{columns} ({layout})")  # fmt: skip
-    bad = np.flatnonzero(~np.all(np.isfinite(values), axis=1))
-    if bad.size:
-        row = bad[0]
-        raise RuntimeError(f"record {name}: a non-finite number in data row {row + 1} "
-                           f"({' '.join(f'{x:.17g}' for x in values[row])})")  # fmt: skip
-    wrong = np.flatnonzero(values[:, 0] != expected)
-    if wrong.size:
-        row = wrong[0]
-        raise RuntimeError(f"record {name}: data row {row + 1} is step "
-                           f"{values[row, 0]:.17g}, expected step "
-                           f"{expected[row]} (steps {first} to {steps})")  # fmt: skip
-    z = np.empty((steps + 1, columns - 1))
-    z[first:] = values[:, 1:]
-    z[:first] = values[0, 1:]
-    return z[:, 0], (z[:, 1] if inputs.below else None)
