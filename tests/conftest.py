@@ -155,6 +155,7 @@ CODES = {
     "mpirun": (_executable("mpirun"), "apt-get install openmpi-bin"),
     "liggghts": (_executable("liggghts"), "apt-get install --no-install-recommends liggghts"),
     "yade": (_executable("yade"), "apt-get install --no-install-recommends yade"),
+    "esys": (_executable("esysparticle"), "apt-get install esys-particle"),
     "kratos": (_kratos, "pip install KratosMultiphysics KratosDEMApplication"),
     "chromium": (_browser, "apt-get install chromium; pip install -e '.[test]'"),
 }

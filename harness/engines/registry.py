@@ -31,6 +31,7 @@ BUILTIN = {
     "linear": "beadcol.harness.engines.references:LinearEngine",
     "bessel": "beadcol.harness.engines.references:BesselEngine",
     "yade": "beadcol.harness.engines.yade.engine:YadeEngine",
+    "esys": "beadcol.harness.engines.esys.engine:EsysEngine",
 }
 _registered: dict[str, type[Engine]] = {}
 
