@@ -65,8 +65,8 @@ def gaps(row, z, twin, z_twin, scene):
 
 @pytest.mark.parametrize("which", list(SCENES))
 def test_esys_matches_native_ahead(tmp_path, which):
-    """Measured (ESyS 2.3.5, 1 worker): R^-1 within 4e-11 of native-ahead's, z(t) within
-    9e-10 A0 (the heights' round-off and ESyS' own arithmetic order)."""
+    """Measured (ESyS 2.3.5, 1 worker): R^-1 within 3.1e-11 of native-ahead's, z(t) within
+    2e-9 A0 (absolute heights against displacements, ESyS' own order of the forces)."""
     sc = SCENES[which]()
     row, z = run_engine("esys", sc, tmp_path)
     twin, z_twin = run_engine("native-ahead", sc, tmp_path)
@@ -80,22 +80,32 @@ def test_esys_matches_native_ahead(tmp_path, which):
 
 
 class Scaled(esys.EsysEngine):
-    """ESyS on an input.json whose every k is 1 % larger (a planted error)."""
+    """ESyS on an input.json whose every k is 1 % larger (a planted error), at its own rest."""
 
     name = "esys-scaled"
 
     def write(self, scene, folder):
         inputs = super().write(scene, folder)
         data = json.loads(inputs.path.read_text())
+        con, n = data["contact"], data["beads"]["n"]
+        weight = data["beads"]["mass"] * data["gravity"]
         for contact in ("pair", "driver"):
-            data["contact"][contact]["k"] *= 1.01
+            con[contact]["k"] *= 1.01
+        heights, overlaps = [0.0], []
+        for k in range(n):  # the rest state of the scaled law: k xi_k^p = (N - k) m g
+            law = con["driver" if k == 0 else "pair"]
+            overlaps.append(((n - k) * weight / law["k"]) ** (1.0 / law["p"]))
+            gap = data["beads"]["radius"] * (1 if k == 0 and data["drive"]["kind"] == "wall" else 2)
+            heights.append(heights[-1] + gap - overlaps[-1])
+        data["rest"] = {"heights": heights, "overlaps": overlaps}
         inputs.path.write_text(json.dumps(data))
         return inputs
 
 
 @pytest.mark.parametrize("which", ["paper", "hooke_wall"])
 def test_one_percent_in_k_fails_the_goals(tmp_path, which):
-    """k x 1.01 moves R^-1 by about 1e-3 and z(t) by much more than 1e-6 A0."""
+    """k x 1.01 (at the scaled law's rest): measured R^-1 4e-3 (paper), 0.2 (hooke_wall)
+    off, z(t) 840 A0 (the top's rest height moves too) and 0.9 A0."""
     sc = SCENES[which]()
     row, z = Scaled().run(sc, tmp_path)
     twin, z_twin = run_engine("native-ahead", sc, tmp_path)
