@@ -27,7 +27,14 @@ from beadcol.harness.engines.base import Row
 from beadcol.harness.engines.esys import column
 from beadcol.harness.engines.external import ExternalCode
 from beadcol.harness.engines.process import ERROR_MARK, ask, failure, probe_cache, run_code
-from beadcol.harness.engines.protocol import INPUT, OUTPUT, Inputs, read_output, write_inputs
+from beadcol.harness.engines.protocol import (
+    INPUT,
+    OUTPUT,
+    Inputs,
+    read_output,
+    scene_input,
+    write_inputs,
+)
 from beadcol.harness.scene import Scene
 
 LAUNCHER = "esysparticle"
@@ -87,8 +94,6 @@ class EsysEngine(ExternalCode):
     @classmethod
     def lacks(cls, scene: Scene) -> str:
         """Why ESyS cannot express the scene (``column.lacks`` on its input file's content)."""
-        from beadcol.harness.engines.protocol import scene_input  # noqa: PLC0415
-
         try:
             data = scene_input(scene, cls.scheme)
         except ValueError as err:
