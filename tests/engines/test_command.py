@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from beadcol.harness.engines import load_scene, run_engine, scene_from_dict
-from beadcol.harness.engines.command.inputs import write_inputs
+from beadcol.harness.engines.protocol import write_inputs
 from beadcol.harness.engines.registry import ENGINES_FILE, read_engines_file
 from beadcol.harness.engines.schemes import SCHEMES, VERLET
 from beadcol.harness.reader import InputError

@@ -1,1 +1,4 @@
-"""A program in any language as an engine (``kind = "command"``): ``engine``, ``inputs``."""
+"""A program in any language as an engine (``kind = "command"``): ``engine``.
+
+Its input and output files are the column protocol's (``harness/engines/protocol.py``).
+"""

@@ -8,7 +8,7 @@
     scheme = "velocity-verlet-lammps"    # one of schemes.SCHEMES: its native twin checks it
     timeout_s = 600                      # optional (s)
 
-Per row beadcol writes ``input.json`` (``inputs``: the resolved scene in SI units) into the
+Per row beadcol writes ``input.json`` (``protocol``: the resolved scene in SI units) into the
 row's folder ``NAME_SCENEID/`` and runs ``command input.json output.txt`` there
 (``process.run_code``: its own process group, the time limit, output bounded into
 ``screen.txt``). The program writes ``output.txt``: optional header lines starting with
@@ -109,7 +109,7 @@ class CommandEngine(ExternalCode):
                 f"scheme: {cls.scheme}"]  # fmt: skip
 
     def write(self, scene: Scene, folder: Path) -> Inputs:
-        """Write the scene's ``input.json`` into folder (``inputs.write_inputs``)."""
+        """Write the scene's ``input.json`` into folder (``protocol.write_inputs``)."""
         return write_inputs(scene, folder, self.scheme)
 
     def run(self, scene: Scene, workdir: Path, progress: bool = False) -> Outcome:
