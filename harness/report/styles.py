@@ -12,7 +12,7 @@ ENGINE_STYLE = {
     "native": ("#1f77b4", "o"), "lammps": ("#ff7f0e", "s"),
     "native-secant": ("#17becf", "v"), "liggghts": ("#2ca02c", "D"),
     "native-euler": ("#e377c2", "^"), "yade": ("#9467bd", "h"),
-    "native-ahead": ("#bcbd22", "<"), "kratos": ("#8c564b", "p"),
+    "native-ahead": ("#bcbd22", "<"), "kratos": ("#8c564b", "p"), "esys": ("#6b6ecf", "P"),
     "native-predictor": ("#843c39", ">"), "native-richardson": ("#393b79", "8"),
     "linear": ("#737373", "x"), "bessel": ("#000000", "+"),
 }  # fmt: skip

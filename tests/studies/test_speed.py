@@ -134,7 +134,7 @@ def test_study_data_names_the_engines():
     assert study.externals == ("lammps", "liggghts")
     assert not engines.get(study.reference).external
     assert study.timers["lammps"] is lammps_engine.LammpsEngine.time_run  # the engine's own
-    assert set(study.timers) == {"native", "lammps", "liggghts", "yade", "kratos"}
+    assert set(study.timers) == {"native", "lammps", "liggghts", "yade", "kratos", "esys"}
     assert {v.name for v in study.variants_of("lammps", every_size=True)} == {"norecord", "classic"}
     assert {v.name for v in study.variants_of("lammps")} == {"norecord", "classic", "nodrive"}
 
@@ -177,3 +177,13 @@ def test_codes_table_times_every_code_on_one_scene(quick):
         assert np.all(group.ns_per_bead_step > 0)
         native = group[group.engine == "native"].ns_per_bead_step.iloc[0]
         assert native == group.ns_per_bead_step.min()
+
+
+@pytest.mark.code("esys")
+def test_esys_times_its_own_step_loop(tmp_path):
+    """ESyS' ``time_run``: its script's timing of the step loop (s), within the whole run's."""
+    scene = speed.speed_scene(study(), 10, "none", 200)  # Hertz, undamped, a driven bead
+    result = measure(study(), "esys", scene, tmp_path)
+    native = measure(study(), "native", scene, tmp_path)
+    assert (result["steps"], result["dt"]) == (200, native["dt"])
+    assert 0 < result["seconds"] < result["compare"]["process"]

@@ -25,7 +25,7 @@ import numpy as np
 from beadcol.harness.engines import schemes
 from beadcol.harness.engines.base import Row
 from beadcol.harness.engines.esys import column
-from beadcol.harness.engines.external import ExternalCode
+from beadcol.harness.engines.external import ExternalCode, time_loop
 from beadcol.harness.engines.process import ERROR_MARK, ask, failure, probe_cache, run_code
 from beadcol.harness.engines.protocol import (
     INPUT,
@@ -86,6 +86,11 @@ class EsysEngine(ExternalCode):
     loop_column = "esys_run_s"
     timeout_s = 3600.0
 
+    @staticmethod
+    def time_run(scene: Scene, workdir: Path, **options) -> dict:
+        """Time one run of the scene (the speed study): ``time_run`` below."""
+        return time_run(scene, workdir, **options)
+
     @classmethod
     def probe(cls) -> tuple[str, str]:
         """Return the package's version (``dpkg-query``) and why it cannot run ('' when it can)."""
@@ -130,3 +135,8 @@ class EsysEngine(ExternalCode):
         if done.returncode != 0:
             raise RuntimeError(failure(done, ERROR_MARK + "|^esys column.py:"))
         return read_output(folder / OUTPUT, inputs)
+
+
+def time_run(scene: Scene, workdir: Path) -> dict:
+    """Time one run for the speed study: ESyS' own step loop (s, ``external.time_loop``)."""
+    return time_loop(EsysEngine, scene, workdir)
