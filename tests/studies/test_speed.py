@@ -164,16 +164,19 @@ def test_an_engine_without_a_timing_function_is_timed_through_run_engine(tmp_pat
 
 
 def test_codes_table_times_every_code_on_one_scene(quick):
-    """Every installed code on the restitution wall scene: the same steps and dt per N, a
-    positive cost, and native the cheapest per bead-step."""
+    """Every installed code on the restitution wall scene (esys, which has no Hertzian wall,
+    on its own: the paper's column on a driven bead): the same steps per N, the same dt on
+    the shared scene, a positive cost, and native the cheapest per bead-step."""
     _, frames = quick
     codes = frames["codes"]
-    installed = {e for e in ("native", "lammps", "liggghts", "yade", "kratos")
+    installed = {e for e in ("native", "lammps", "liggghts", "yade", "kratos", "esys")
                  if not engines.get(e).unavailable()}  # fmt: skip
     assert set(codes.engine) == installed
+    assert set(codes[codes.engine == "esys"].scene) <= {"paper"}
+    assert set(codes[codes.engine != "esys"].scene) == {"glass_restitution"}
     for _, group in codes.groupby("n_beads"):
         assert group.steps.nunique() == 1
-        assert group.dt.nunique() == 1
+        assert group[group.scene == "glass_restitution"].dt.nunique() == 1
         assert np.all(group.ns_per_bead_step > 0)
         native = group[group.engine == "native"].ns_per_bead_step.iloc[0]
         assert native == group.ns_per_bead_step.min()

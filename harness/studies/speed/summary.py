@@ -177,12 +177,13 @@ def codes_text(codes: pd.DataFrame, left_out: list[str]) -> str:
         "ns per bead-step of each code's own step loop; fixed cost: the whole run through the "
         "code's process (start-up, input files, set-up) minus the loop, where it has one.",
         "",
-        "| N | code | ns per bead-step | us per step | fixed cost (s) |",
-        "|---|---|---|---|---|",
+        "| N | code | scene | ns per bead-step | us per step | fixed cost (s) |",
+        "|---|---|---|---|---|---|",
     ]
     for r in codes.itertuples():
-        lines.append(f"| {r.n_beads} | {r.label} {r.version} | {r.ns_per_bead_step:.3g} | "
-                     f"{r.us_per_step:.3g} | {r.fixed_seconds:.3g} |")  # fmt: skip
+        lines.append(f"| {r.n_beads} | {r.label} {r.version} | {r.scene} | "
+                     f"{r.ns_per_bead_step:.3g} | {r.us_per_step:.3g} | "
+                     f"{r.fixed_seconds:.3g} |")  # fmt: skip
     lines += [f"- left out: {why}" for why in left_out]
     return "\n".join(lines) + "\n"
 

@@ -83,36 +83,44 @@ def codes_table(study: SpeedStudy, workdir: Path, quick: bool, progress: bool):
 
     Each engine is timed by its timing function (its own step loop: native's sweeps,
     LAMMPS' run command, LIGGGHTS' loop time, Yade's and KRATOS' timing of their loop), else
-    through ``run_engine``. Columns: n_beads, engine, label, steps, dt, ns_per_bead_step,
+    through ``run_engine``. A code that lacks the shared scene runs its own (``[codes.own]``:
+    the same N and steps, another base). Columns: n_beads, engine, label, scene (the base
+    scene's name), steps, dt, ns_per_bead_step,
     us_per_step, fixed_seconds (the whole run through its process minus the loop, where the
     timing gives it), version. ``left out``: "engine: why" for engines that cannot run here
     or cannot express the scene.
     """
     spec = study.data["codes"]
     where = f"{SOURCE}: codes"
-    base = files.base_scene(spec["base"], where)
-    settings = files.settings(study.data["scene"].get("set", {}) | spec.get("set", {}), where)
+    shared = study.data["scene"].get("set", {})
+    scenes = {None: (spec["base"], files.base_scene(spec["base"], where),
+                     files.settings(shared | spec.get("set", {}), where))}  # fmt: skip
+    for engine, own in spec.get("own", {}).items():  # a code that lacks the shared scene
+        at = f"{where}: own.{engine}"
+        scenes[engine] = (own["base"], files.base_scene(own["base"], at),
+                          files.settings(shared | own.get("set", {}), at))  # fmt: skip
 
-    def scene(n: int) -> Scene:
-        data = files.with_settings(base, settings | {"column.n_beads": n}, where)
-        return exact_steps(data, steps_for(study, n, quick, spec["steps"]))
+    def scene(engine: str, n: int | None = None, steps: int | None = None) -> Scene:
+        _, base, settings = scenes.get(engine, scenes[None])
+        data = files.with_settings(base, settings | ({"column.n_beads": n} if n else {}), where)
+        return exact_steps(data, steps or steps_for(study, n, quick, spec["steps"]))
 
     sizes = spec["sizes"]["quick" if quick else "full"]
     rows, left = [], []
     for engine in spec["engines"]:
         cls = get(engine)
-        why = cls.unavailable() or cls.lacks(scene(sizes[0]))
+        why = cls.unavailable() or cls.lacks(scene(engine, sizes[0]))
         if why:
             left.append(f"{engine}: {why}")
             continue
-        measure(study, engine, exact_steps(files.with_settings(base, settings, where), 64),
-                workdir / f"warm_{engine}")  # fmt: skip
+        measure(study, engine, scene(engine, steps=64), workdir / f"warm_{engine}")
         for n in sizes:
-            at = scene(n)
+            at = scene(engine, n)
             r = timed(study, engine, at, workdir / f"{engine}_N{n}", quick)
             steps = r["steps"]
             process = r.get("compare", {}).get("process", math.nan)
             rows.append({"n_beads": n, "engine": engine, "label": study.label(engine),
+                         "scene": scenes.get(engine, scenes[None])[0],
                          "steps": steps, "dt": r["dt"],
                          "ns_per_bead_step": 1e9 * r["seconds"] / (n * steps),
                          "us_per_step": 1e6 * r["seconds"] / steps,
