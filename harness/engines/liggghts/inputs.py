@@ -10,8 +10,8 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from beadcol.harness.engines.lammps.inputs import SAFE_PATH, coefficients
-from beadcol.harness.engines.template import fill, number
+from beadcol.harness.engines.granular import coefficients
+from beadcol.harness.engines.template import SAFE_PATH, fill, number
 from beadcol.harness.scene import Scene
 from beadcol.reference_solver.params import Column, ContactLaw
 from beadcol.reference_solver.solver import schedule
