@@ -53,20 +53,20 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true",
                         help="an internal error prints its traceback, then its line")  # fmt: skip
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    p = sub.add_parser("run", help="run one scene on one or more engines")
-    p.add_argument("scene", help="a scene file, or the name of a shipped scene")
-    p.add_argument("--engine", action="append", default=[],
-                   help="an engine (beadcol info lists them; default: the first)")  # fmt: skip
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
-    p.add_argument("--out", help="result CSV (default SCENE_results.csv)")
-    p.set_defaults(func=cmd_run)
-    p = sub.add_parser("compare", help="engines on one scene and their agreement")
-    p.add_argument("scene", help="a scene file, or the name of a shipped scene")
-    p.add_argument("--engine", action="append", default=[],
-                   help="an engine (repeatable; default: every engine)")  # fmt: skip
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
-    p.add_argument("--out", help="output folder (default SCENE_compare)")
-    p.set_defaults(func=cmd_compare)
+    for name, what, engines, out, func in (
+        ("run", "run one scene on one or more engines",
+         "an engine (beadcol info lists them; default: the first)",
+         "result CSV (default SCENE_results.csv)", cmd_run),
+        ("compare", "engines on one scene and their agreement",
+         "an engine (repeatable; default: every engine)",
+         "output folder (default SCENE_compare)", cmd_compare),
+    ):  # fmt: skip
+        p = sub.add_parser(name, help=what)
+        p.add_argument("scene", help="a scene file, or the name of a shipped scene")
+        p.add_argument("--engine", action="append", default=[], help=engines)
+        p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+        p.add_argument("--out", help=out)
+        p.set_defaults(func=func)
     p = sub.add_parser("sweep", help="run a campaign (resumable: only missing cases run)")
     p.add_argument("campaign", help="a campaign file, or the name of a shipped campaign")
     p.add_argument("--out", required=True, help="results folder")

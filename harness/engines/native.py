@@ -29,6 +29,37 @@ from beadcol.reference_solver.solver import (
 MEASURED = tuple(f.name for f in fields(Result) if f.name in COLUMNS)
 
 
+# the schedule of a scene, computed once: short runs are repeated many times
+_schedule = lru_cache(maxsize=64)(schedule)
+
+
+def time_run(scene: Scene, workdir: Path | None = None) -> dict:
+    """Time the kernels' sweeps of one run from rest, for the speed study (no workdir used).
+
+    The step schedule, which ``simulate`` computes first, is left out (at large N it costs
+    more than a short run); call it once untimed first, so that numba loads the kernels.
+
+    Returns ``seconds`` (wall) and ``cpu_seconds`` (this thread) of the sweeps, ``steps``,
+    ``dt`` (s) and ``z_top``, the top bead's final height (m).
+    """
+    col, drv = scene.column, scene.drive
+    dt, _, _, _, steps = _schedule(col, drv, scene.run)
+    state = ColumnState(col, drv, dt)
+    acc, win, sep = new_accumulator(), np.zeros(4), np.array([-1.0])
+    chunk = max(1, CHUNK_BEAD_STEPS // (col.n_beads + 1))
+    start, cpu = time.perf_counter(), time.thread_time()
+    while state.step < steps:
+        todo = min(chunk, steps - state.step)
+        status, n = state.advance(
+            todo, window=(0, steps, True), acc=acc, win=win, sep0=-1, separation=sep
+        )
+        if status != kernels.OK:
+            raise RuntimeError(f"native N = {col.n_beads}: kernel status {status} at step {n}")
+    seconds, cpu = time.perf_counter() - start, time.thread_time() - cpu
+    z_top = float(state.u[-1] + col.rest_heights(drv.kind)[-1])
+    return {"seconds": seconds, "cpu_seconds": cpu, "steps": steps, "dt": dt, "z_top": z_top}
+
+
 class NativeEngine(Engine):
     """The nonlinear discrete column, velocity Verlet in LAMMPS' order (numba)."""
 
@@ -39,10 +70,7 @@ class NativeEngine(Engine):
     extrapolate = False  # report Richardson's extrapolation of dt and 2 dt (``accuracy``)
     reference = True  # under run.tolerance: the cheapest native scheme (``accuracy.cheapest``)
 
-    @staticmethod
-    def time_run(scene: Scene, workdir: Path | None = None) -> dict:
-        """Time the kernels' sweeps of one run (the speed study): ``time_run`` below."""
-        return time_run(scene, workdir)
+    time_run = staticmethod(time_run)  # the speed study: the kernels' sweeps timed
 
     @staticmethod
     def impact(column, setup: str, speed: float, workdir=None, steps_per_contact=400.0):
@@ -157,33 +185,3 @@ class NativeRichardson(NativePredictor):
 # the native engines, each the twin of its scheme (``schemes.SCHEMES``)
 NATIVE = (NativeEngine, NativeSecant, NativeEuler, NativeAhead, NativePredictor)
 SCHEMES = {(cls.motion, cls.extrapolate): cls.scheme for cls in (*NATIVE, NativeRichardson)}
-
-# the schedule of a scene, computed once: short runs are repeated many times
-_schedule = lru_cache(maxsize=64)(schedule)
-
-
-def time_run(scene: Scene, workdir: Path | None = None) -> dict:
-    """Time the kernels' sweeps of one run from rest, for the speed study (no workdir used).
-
-    The step schedule, which ``simulate`` computes first, is left out (at large N it costs
-    more than a short run); call it once untimed first, so that numba loads the kernels.
-
-    Returns ``seconds`` (wall) and ``cpu_seconds`` (this thread) of the sweeps, ``steps``,
-    ``dt`` (s) and ``z_top``, the top bead's final height (m).
-    """
-    col, drv = scene.column, scene.drive
-    dt, _, _, _, steps = _schedule(col, drv, scene.run)
-    state = ColumnState(col, drv, dt)
-    acc, win, sep = new_accumulator(), np.zeros(4), np.array([-1.0])
-    chunk = max(1, CHUNK_BEAD_STEPS // (col.n_beads + 1))
-    start, cpu = time.perf_counter(), time.thread_time()
-    while state.step < steps:
-        todo = min(chunk, steps - state.step)
-        status, n = state.advance(
-            todo, window=(0, steps, True), acc=acc, win=win, sep0=-1, separation=sep
-        )
-        if status != kernels.OK:
-            raise RuntimeError(f"native N = {col.n_beads}: kernel status {status} at step {n}")
-    seconds, cpu = time.perf_counter() - start, time.thread_time() - cpu
-    z_top = float(state.u[-1] + col.rest_heights(drv.kind)[-1])
-    return {"seconds": seconds, "cpu_seconds": cpu, "steps": steps, "dt": dt, "z_top": z_top}

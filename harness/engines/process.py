@@ -339,6 +339,35 @@ def ask(command: Sequence[str], timeout_s: float | None = None) -> Ran:
                          + (f": {last}" if last else ""))  # fmt: skip
 
 
+def ask_banner(
+    command: Sequence[str], pattern: str, code: str, timeout_s: float | None = None
+) -> tuple[Ran | None, re.Match | None, str]:
+    """Ask a program for its banner (``ask``): (its run, the pattern's match, '') or why not.
+
+    A signal or the time limit twice (TransientProbe) goes up, to be asked again later; a
+    program that cannot start gives its reason; output without the banner is "not CODE",
+    quoting the program's own last lines.
+    """
+    try:
+        done = ask(command, timeout_s)
+    except TransientProbe:
+        raise
+    except RuntimeError as err:
+        return None, None, str(err)
+    found = re.search(pattern, done.output)
+    if found:
+        return done, found, ""
+    said = done.last_lines()
+    return (
+        done,
+        None,
+        (
+            f"{shlex.join(command)}: not {code} (no {code} banner in its output; "
+            f"{done.status}" + (f": {said})" if said else ", no output)")
+        ),
+    )
+
+
 def probe_cache(probe):
     """Cache a probe's (version, why), except a transient failure's or an exception's.
 

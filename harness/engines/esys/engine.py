@@ -86,15 +86,9 @@ class EsysEngine(ExternalCode):
     loop_column = "esys_run_s"
     timeout_s = 3600.0
 
-    @staticmethod
-    def time_run(scene: Scene, workdir: Path, **options) -> dict:
-        """Time one run of the scene (the speed study): ``time_run`` below."""
-        return time_run(scene, workdir, **options)
+    time_run = classmethod(time_loop)  # the speed study: its own loop time (loop_column)
 
-    @classmethod
-    def probe(cls) -> tuple[str, str]:
-        """Return the package's version (``dpkg-query``) and why it cannot run ('' when it can)."""
-        return _probe()
+    probe = staticmethod(_probe)
 
     @classmethod
     def lacks(cls, scene: Scene) -> str:
@@ -135,8 +129,3 @@ class EsysEngine(ExternalCode):
         if done.returncode != 0:
             raise RuntimeError(failure(done, ERROR_MARK + "|^esys column.py:"))
         return read_output(folder / OUTPUT, inputs)
-
-
-def time_run(scene: Scene, workdir: Path) -> dict:
-    """Time one run for the speed study: ESyS' own step loop (s, ``external.time_loop``)."""
-    return time_loop(EsysEngine, scene, workdir)

@@ -69,15 +69,9 @@ class KratosEngine(ExternalCode):
                "engine_command")  # fmt: skip
     loop_column = "kratos_run_s"
 
-    @staticmethod
-    def time_run(scene: Scene, workdir: Path, **options) -> dict:
-        """Time one run of the scene (the speed study): ``time_run`` below."""
-        return time_run(scene, workdir, **options)
+    time_run = classmethod(time_loop)  # the speed study: its own loop time (loop_column)
 
-    @classmethod
-    def probe(cls) -> tuple[str, str]:
-        """KRATOS' version (of its two distributions) and why it cannot run ('' if it can)."""
-        return _probe()
+    probe = staticmethod(_probe)
 
     @classmethod
     def lacks(cls, scene: Scene) -> str:
@@ -126,8 +120,3 @@ class KratosEngine(ExternalCode):
                 raise RuntimeError(f"KRATOS derived the {contact} damping ratio "
                                    f"{gamma[contact]:.17g}, not {wanted:.17g}")  # fmt: skip
         return read_record(folder / "top.txt", inputs.steps, inputs.record_below)
-
-
-def time_run(scene: Scene, workdir: Path) -> dict:
-    """Time one run for the speed study: Kratos's own loop time (``external.time_loop``)."""
-    return time_loop(KratosEngine, scene, workdir)

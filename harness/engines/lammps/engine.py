@@ -12,6 +12,8 @@ import numpy as np
 
 from beadcol.harness.engines.base import Row
 from beadcol.harness.engines.external import ExternalCode, reason
+from beadcol.harness.engines.lammps import timing
+from beadcol.harness.engines.lammps.collision import lammps_impact
 from beadcol.harness.engines.lammps.inputs import (
     PAIR_STYLES,
     Deck,
@@ -50,19 +52,8 @@ class LammpsEngine(ExternalCode):
     label = "LAMMPS"
     record = "memory"  # how the deck records the top bead (see inputs.render)
 
-    @staticmethod
-    def time_run(scene: Scene, workdir: Path, **options) -> dict:
-        """Time one run through LAMMPS' run command (the speed study): ``timing.time_run``."""
-        from beadcol.harness.engines.lammps import timing
-
-        return timing.time_run(scene, workdir, **options)
-
-    @staticmethod
-    def impact(column, setup: str, speed: float, workdir: Path, steps_per_contact=400):
-        """Run one impact on LAMMPS (the collision study): ``collision.lammps_impact``."""
-        from beadcol.harness.engines.lammps.collision import lammps_impact
-
-        return lammps_impact(column, setup, speed, workdir, steps_per_contact)
+    time_run = staticmethod(timing.time_run)  # the speed study: LAMMPS' run command timed
+    impact = staticmethod(lammps_impact)  # the collision study: one impact
 
     @classmethod
     def probe(cls) -> tuple[str, str]:

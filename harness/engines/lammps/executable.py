@@ -30,8 +30,7 @@ from beadcol.harness.engines.external import read_numbers
 from beadcol.harness.engines.lammps.engine import LammpsEngine
 from beadcol.harness.engines.lammps.inputs import Deck
 from beadcol.harness.engines.process import (
-    TransientProbe,
-    ask,
+    ask_banner,
     failure,
     one_line,
     probe_cache,
@@ -43,6 +42,8 @@ from beadcol.harness.reader import InputError
 
 KEYS = {"kind", "command", "timeout_s"}
 
+BANNER = r"Large-scale Atomic/Molecular Massively Parallel Simulator - ([^\n]*)"
+
 
 @probe_cache
 def _probe(command: tuple[str, ...]) -> tuple[str, str]:
@@ -52,18 +53,9 @@ def _probe(command: tuple[str, ...]) -> tuple[str, str]:
     probe that a signal or its time limit ended twice is not cached (``probe_cache``).
     """
     shown = shlex.join(command)
-    try:
-        done = ask([*command, "-h"])
-    except TransientProbe:
-        raise
-    except RuntimeError as err:
-        return "", str(err)
-    banner = re.search(r"Large-scale Atomic/Molecular Massively Parallel Simulator - ([^\n]*)",
-                       done.output)  # fmt: skip
+    done, banner, why = ask_banner([*command, "-h"], BANNER, "LAMMPS")
     if not banner:
-        said = done.last_lines()
-        return "", (f"{shown}: not LAMMPS (no LAMMPS banner in its -h output; {done.status}"
-                    + (f": {said})" if said else ", no output)"))  # fmt: skip
+        return "", why
     date = banner.group(1)[:11].strip()
     try:
         version = datetime.strptime(date, "%d %b %Y").strftime("%Y%m%d")

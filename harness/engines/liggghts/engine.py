@@ -37,8 +37,7 @@ from beadcol.harness.engines import schemes
 from beadcol.harness.engines.external import ExternalCode, read_numbers, reason
 from beadcol.harness.engines.liggghts.inputs import LAWS, Deck, law_values, render
 from beadcol.harness.engines.process import (
-    TransientProbe,
-    ask,
+    ask_banner,
     failure,
     probe_cache,
     resolve,
@@ -58,17 +57,13 @@ def _probe() -> tuple[str, str]:
     path = shutil.which(EXECUTABLE)
     if path is None:
         return "", f"{EXECUTABLE}: command not found (apt-get install liggghts)"
-    try:
-        done = ask([path, "-log", "none", "-h"])
-    except TransientProbe:
-        raise
-    except RuntimeError as err:
-        return "", str(err)
-    found = re.search(r"LIGGGHTS \(Version LIGGGHTS-PUBLIC ([\w.]+)", done.output)
+    done, found, why = ask_banner(
+        [path, "-log", "none", "-h"],
+        r"LIGGGHTS \(Version LIGGGHTS-PUBLIC ([\w.]+)",
+        "LIGGGHTS-PUBLIC",
+    )
     if not found:
-        said = done.last_lines()
-        return "", (f"{path}: no LIGGGHTS-PUBLIC banner in its -h output ({done.status}"
-                    + (f": {said})" if said else ", no output)"))  # fmt: skip
+        return "", why
     missing = [s for s in ("mesh/surface", "move/mesh", "wall/gran") if s not in done.output]
     if missing:
         return found.group(1), f"LIGGGHTS {found.group(1)} lacks {', '.join(missing)}"
@@ -115,10 +110,7 @@ class LiggghtsEngine(ExternalCode):
         """Time one run of the scene (the speed study): ``time_run`` below."""
         return time_run(scene, workdir, **options)
 
-    @classmethod
-    def probe(cls) -> tuple[str, str]:
-        """LIGGGHTS' version, from its banner, and why it cannot run ('' when it can)."""
-        return _probe()
+    probe = staticmethod(_probe)
 
     @classmethod
     def scheme_of(cls, scene: Scene) -> str:

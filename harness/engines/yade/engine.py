@@ -18,7 +18,6 @@ its exact t = 0 position): the scheme ``velocity-verlet-lammps+euler-drive`` for
 
 from __future__ import annotations
 
-import re
 import shutil
 from pathlib import Path
 
@@ -28,8 +27,7 @@ from beadcol.harness.engines import schemes
 from beadcol.harness.engines.base import Row
 from beadcol.harness.engines.external import ExternalCode, read_record, reason, time_loop
 from beadcol.harness.engines.process import (
-    TransientProbe,
-    ask,
+    ask_banner,
     failure,
     probe_cache,
     resolve,
@@ -50,17 +48,9 @@ def _probe() -> tuple[str, str]:
     path = shutil.which(EXECUTABLE)
     if path is None:
         return "", f"{EXECUTABLE}: command not found (apt-get install yade)"
-    try:
-        done = ask([path, "--version"], 120)
-    except TransientProbe:
-        raise
-    except RuntimeError as err:
-        return "", f"{path} --version: {err}"
-    found = re.search(r"Yade version:\s*(\S+)", done.output)
+    _, found, why = ask_banner([path, "--version"], r"Yade version:\s*(\S+)", "Yade", 120)
     if not found:
-        said = done.last_lines()
-        return "", (f"{path}: not Yade (no 'Yade version' in its --version output; "
-                    f"{done.status}" + (f": {said})" if said else ", no output)"))  # fmt: skip
+        return "", why
     return found.group(1), ""
 
 
@@ -75,15 +65,9 @@ class YadeEngine(ExternalCode):
     columns = ("yade_version", "yade_law", "yade_run_s", "engine_command")
     loop_column = "yade_run_s"
 
-    @staticmethod
-    def time_run(scene: Scene, workdir: Path, **options) -> dict:
-        """Time one run of the scene (the speed study): ``time_run`` below."""
-        return time_run(scene, workdir, **options)
+    time_run = classmethod(time_loop)  # the speed study: its own loop time (loop_column)
 
-    @classmethod
-    def probe(cls) -> tuple[str, str]:
-        """Yade's version, from ``yade --version``, and why it cannot run ('' when it can)."""
-        return _probe()
+    probe = staticmethod(_probe)
 
     @classmethod
     def lacks(cls, scene: Scene) -> str:
@@ -119,8 +103,3 @@ class YadeEngine(ExternalCode):
         if done.returncode != 0:  # (Yade's output names errors it survives, too)
             raise RuntimeError(failure(done))
         return read_record(folder / "top.txt", inputs.steps, inputs.below)
-
-
-def time_run(scene: Scene, workdir: Path) -> dict:
-    """Time one run for the speed study: Yade's own loop time (``external.time_loop``)."""
-    return time_loop(YadeEngine, scene, workdir)
