@@ -21,7 +21,7 @@ STUDIES: dict[str, Study] = {
         Study("speed", f"{_HERE}.speed", (500, 40)),
         Study("collisions", f"{_HERE}.impacts", (12, 9)),
         Study("laws", f"{_HERE}.law_table", (10, 8)),
-        Study("workprecision", f"{_HERE}.workprecision", (75, 40)),
+        Study("workprecision", f"{_HERE}.workprecision", (140, 75)),
         Study("estimates", f"{_HERE}.estimates", (480, 260)),
     )
 }

@@ -1,13 +1,14 @@
 """Work and precision across codes: every engine's error of R^-1 against its run time.
 
 ``run(settings, out, quick)`` (``beadcol bench --only workprecision``) takes the study from
-the package data ``data/studies/workprecision.toml`` (one scene, the engines, the step
-factors, the reference) and runs every engine on the scene at dt = factor x dt_auto through
-``beadcol.harness.engines.run_engine``. It writes into ``out``:
+the package data ``data/studies/workprecision.toml`` (its scenes by name, the engines, the
+step factors, the reference) and runs every engine on each scene at dt = factor x dt_auto
+through ``beadcol.harness.engines.run_engine``. It writes into ``out`` (every table's first
+column is the scene's name):
 
-- ``workprecision.csv``: one row per engine and dt (engine, scheme, factor, dt (s), steps,
-  reciprocal_response, relative_error against the converged reference, wall_time_s,
-  status, message);
+- ``workprecision.csv``: one row per scene, engine and dt (engine, scheme, factor, dt (s),
+  steps, reciprocal_response, relative_error against the scene's converged reference,
+  wall_time_s, status, message);
 - ``workprecision_reference.csv``: the reference runs and the Richardson limit of every
   engine of beadcol's own in the list;
 - ``workprecision_twins.csv``: each external engine against the engine of beadcol's own
@@ -16,8 +17,8 @@ factors, the reference) and runs every engine on the scene at dt = factor x dt_a
   against log dt);
 - ``workprecision.png`` and ``workprecision_summary.md``.
 
-Errors are relative (dimensionless), times in seconds. Engines that cannot run here or
-cannot express the scene are left out, with the reason printed and in the summary.
+Errors are relative (dimensionless), times in seconds. An engine that cannot run here or
+cannot express a scene is left out of it, with the reason printed and in the summary.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import math
 import sys
 import tempfile
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +44,7 @@ from beadcol.harness.studies.workprecision_report import figure, summary_text
 
 SOURCE = "studies/workprecision.toml"
 NAME = "workprecision"
-CSV_COLUMNS = ["engine", "scheme", "factor", "dt", "steps", "reciprocal_response",
+CSV_COLUMNS = ["scene", "engine", "scheme", "factor", "dt", "steps", "reciprocal_response",
                "relative_error", "signed_error", "wall_time_s", "status", "message"]  # fmt: skip
 
 
@@ -55,7 +56,7 @@ def _reference(table: dict) -> str:
 
 KEYS = (
     Key("engines", "list", item="string"),
-    Key("scene", (Key("base", "string"), Key("set", "table", {}))),
+    Key("scenes", (Key("base", "string"), Key("set", "table", {})), each="name"),
     Key("steps", modes("number")),
     Key("reference", (Key("engine", "string", "native"),
                       Key("factors", "list", item="number", check=positive),
@@ -69,7 +70,7 @@ class Study:
     """The study as its settings give it, checked."""
 
     engines: tuple[str | type[Engine], ...]
-    scene: dict
+    scenes: dict[str, dict]  # name -> scene dict, dt = "auto"
     factors: dict[str, list[float]]
     reference: str
     reference_factors: list[float]
@@ -79,18 +80,21 @@ class Study:
 
 def load_study(data: dict) -> Study:
     """Return the study of its checked settings (``data/studies/workprecision.toml``)."""
-    spec = data["scene"]
-    where = f"{SOURCE}: scene"
-    scene = files.with_settings(files.base_scene(spec["base"], where),
-                                files.settings(spec["set"], where), where)  # fmt: skip
-    scene["run"]["dt"] = "auto"
+    scenes = {}
+    for name, spec in data["scenes"].items():
+        where = f"{SOURCE}: scenes.{name}"
+        scene = files.with_settings(files.base_scene(spec["base"], where),
+                                    files.settings(spec["set"], where), where)  # fmt: skip
+        scene["run"]["dt"] = "auto"
+        scene_from_dict(copy.deepcopy(scene), where)  # the settings make a valid scene
+        scenes[name] = scene
+    if not scenes:
+        raise InputError(f"{SOURCE}: scenes: give at least one scene ([scenes.NAME])")
     steps, ref = data["steps"], data["reference"]
-    study = Study(tuple(data["engines"]), scene,
-                  {m: [float(f) for f in steps[m]] for m in ("full", "quick")},
-                  ref["engine"], sorted(float(f) for f in ref["factors"]),
-                  [float(p) for p in ref["orders"]], float(data["twins"]["tolerance"]))  # fmt: skip
-    scene_from_dict(copy.deepcopy(scene), SOURCE)  # the settings make a valid scene
-    return study
+    return Study(tuple(data["engines"]), scenes,
+                 {m: [float(f) for f in steps[m]] for m in ("full", "quick")},
+                 ref["engine"], sorted(float(f) for f in ref["factors"]),
+                 [float(p) for p in ref["orders"]], float(data["twins"]["tolerance"]))  # fmt: skip
 
 
 # --- steps, runs ----------------------------------------------------------------------------
@@ -128,11 +132,13 @@ def left_out(engines: Sequence, data: dict) -> tuple[dict[str, type[Engine]], di
     return run, out
 
 
-def one_run(cls: type[Engine], data: dict, workdir: Path, factor: float) -> tuple[dict, object]:
+def one_run(cls: type[Engine], data: dict, workdir: Path, factor: float,
+            scene: str = "") -> tuple[dict, object]:  # fmt: skip
     """Run the scene dict once; return the study's row and the top bead's trajectory (m)."""
     row, trajectory = run_engine(cls, scene_from_dict(copy.deepcopy(data), NAME), workdir)
-    out = {"engine": cls.name, "scheme": row["scheme"], "factor": factor, "dt": data["run"]["dt"],
-           **{k: row[k] for k in CSV_COLUMNS[4:] if not k.endswith("_error")},
+    out = {"scene": scene, "engine": cls.name, "scheme": row["scheme"], "factor": factor,
+           "dt": data["run"]["dt"],
+           **{k: row[k] for k in CSV_COLUMNS[5:] if not k.endswith("_error")},
            "engine_version": row["engine_version"], "amplitude": row["amplitude"]}  # fmt: skip
     out["message"] = str(out["message"]).splitlines()[0] if out["message"] else ""
     return out, trajectory
@@ -158,17 +164,17 @@ def richardson(dt: Sequence[float], values: Sequence[float], orders: Sequence[fl
 # --- tables ---------------------------------------------------------------------------------
 
 
-def observed_orders(frame: pd.DataFrame, reference: float, orders: Sequence[float]):
-    """Per engine: the observed order and where its own steps extrapolate to.
+def observed_orders(frame: pd.DataFrame, references: dict[str, float], orders: Sequence[float]):
+    """Per scene and engine: the observed order and where its own steps extrapolate to.
 
     ``order``: least-squares slope of log error against log dt; ``order_finest``: that of
     the two finest steps; ``limit_offset``: the engine's own finest steps Richardson-
-    extrapolated (``orders``), relative to the reference (0 when it converges to it).
+    extrapolated (``orders``), relative to the scene's reference (0 when it converges to it).
     """
     out = []
-    for engine, group in frame.groupby("engine", sort=False):
+    for (scene, engine), group in frame.groupby(["scene", "engine"], sort=False):
         ok = group[(group.status == "ok") & (group.relative_error > 0)].sort_values("dt")
-        row = {"engine": engine, "scheme": ";".join(dict.fromkeys(group.scheme)),
+        row = {"scene": scene, "engine": engine, "scheme": ";".join(dict.fromkeys(group.scheme)),
                "points": len(ok), "order": math.nan, "order_finest": math.nan,
                "limit_offset": math.nan}  # fmt: skip
         if len(ok) >= 2:
@@ -179,42 +185,48 @@ def observed_orders(frame: pd.DataFrame, reference: float, orders: Sequence[floa
         if n >= 2:
             finest = ok.head(n)
             limit = richardson(finest.dt, finest.reciprocal_response, orders[: n - 1])[0]
-            row["limit_offset"] = limit / reference - 1
+            row["limit_offset"] = limit / references[scene] - 1
         out.append(row)
     return pd.DataFrame(out)
 
 
+TWIN_COLUMNS = ["scene", "engine", "twin", "scheme", "factor", "dt", "reciprocal_response",
+                "twin_reciprocal_response", "relative_difference", "trajectory_difference_A0",
+                "agree"]  # fmt: skip
+
+
 def twin_table(rows: list[dict], trajectories: dict, classes: dict, tolerance: float):
-    """Each external engine's rows against the engine of beadcol's own with the row's scheme."""
-    own = {name for name, cls in classes.items() if not cls.external}
-    by_key = {(r["engine"], r["factor"]): r for r in rows if r["status"] == "ok"}
+    """Each external engine's rows against the engine of beadcol's own with the row's scheme.
+
+    ``trajectories``: (scene, engine, factor) -> the top bead's heights (m).
+    """
+    own = [name for name, cls in classes.items() if not cls.external]  # the first is the twin
+    by_key = {(r["scene"], r["engine"], r["factor"]): r for r in rows if r["status"] == "ok"}
     out = []
     for row in rows:
         if row["engine"] in own or row["status"] != "ok":
             continue
-        twins = [e for e in own if (e, row["factor"]) in by_key
-                 and by_key[e, row["factor"]]["scheme"] == row["scheme"]]  # fmt: skip
-        entry = {"engine": row["engine"], "twin": twins[0] if twins else "",
+        key = row["scene"], row["factor"]
+        twins = [e for e in own if (key[0], e, key[1]) in by_key
+                 and by_key[key[0], e, key[1]]["scheme"] == row["scheme"]]  # fmt: skip
+        entry = {"scene": row["scene"], "engine": row["engine"], "twin": twins[0] if twins else "",
                  "scheme": row["scheme"], "factor": row["factor"], "dt": row["dt"],
                  "reciprocal_response": row["reciprocal_response"],
                  "twin_reciprocal_response": math.nan, "relative_difference": math.nan,
                  "trajectory_difference_A0": math.nan, "agree": False}  # fmt: skip
         if twins:
-            twin = by_key[twins[0], row["factor"]]
+            twin = by_key[key[0], twins[0], key[1]]
             entry["twin_reciprocal_response"] = twin["reciprocal_response"]
             diff = abs(row["reciprocal_response"] / twin["reciprocal_response"] - 1)
             entry["relative_difference"] = diff
-            z, z_twin = (trajectories.get((e, row["factor"])) for e in (row["engine"], twins[0]))
+            z, z_twin = (trajectories.get((key[0], e, key[1])) for e in (row["engine"], twins[0]))
             if z is not None and z_twin is not None and len(z) == len(z_twin):
                 entry["trajectory_difference_A0"] = float(
                     np.max(np.abs(np.asarray(z) - np.asarray(z_twin))) / row["amplitude"]
                 )
             entry["agree"] = bool(diff <= tolerance)
         out.append(entry)
-    return pd.DataFrame(out, columns=["engine", "twin", "scheme", "factor", "dt",
-                                      "reciprocal_response", "twin_reciprocal_response",
-                                      "relative_difference", "trajectory_difference_A0",
-                                      "agree"])  # fmt: skip
+    return pd.DataFrame(out, columns=TWIN_COLUMNS)
 
 
 # --- the run --------------------------------------------------------------------------------
@@ -227,12 +239,13 @@ def _bar(total: int, enabled: bool):
     return tqdm(total=total, unit="run", disable=disable, file=sys.stderr, leave=False)
 
 
-def converged(study: Study, cls: type[Engine], work: Path, bar) -> list[dict]:
-    """Run one engine at the reference steps; the rows carry its Richardson limit."""
-    step, runs = files.step_of(study.scene), []
+def converged(study: Study, scene: str, cls: type[Engine], work: Path, bar) -> list[dict]:
+    """Run one engine on a scene at the reference steps; the rows carry its Richardson limit."""
+    data = study.scenes[scene]
+    step, runs = files.step_of(data), []
     for f in study.reference_factors:
-        bar.set_description(f"{cls.name} reference, dt = {f:g} dt_auto")
-        runs.append(one_run(cls, files.with_run(study.scene, step(f)), work, f)[0])
+        bar.set_description(f"{scene}: {cls.name} reference, dt = {f:g} dt_auto")
+        runs.append(one_run(cls, files.with_run(data, step(f)), work, f, scene)[0])
         bar.update()
     limit, spread = math.nan, math.nan
     if all(r["status"] == "ok" for r in runs):
@@ -250,6 +263,43 @@ def warm_up(data: dict, cls: type[Engine], work: Path, factor: float, bar) -> No
     bar.update()
 
 
+@dataclass
+class _Runs:
+    """What the runs of the study gathered, over its scenes."""
+
+    rows: list = field(default_factory=list)
+    reference: list = field(default_factory=list)
+    trajectories: dict = field(default_factory=dict)
+    limits: dict = field(default_factory=dict)  # scene -> (R^-1 limit, its uncertainty)
+
+
+def run_scene(study: Study, scene: str, classes: dict, factors, work: Path, bar, runs: _Runs):
+    """Run the reference, then every engine at every factor, on one scene (into runs)."""
+    data, ref_cls = study.scenes[scene], get(study.reference)
+    own = [ref_cls] + [c for n, c in classes.items() if not c.external and n != ref_cls.name]
+    reference = []
+    for cls in own:
+        warm_up(data, cls, work, max(factors), bar)
+        reference += converged(study, scene, cls, work, bar)
+    r_ref = reference[0]["limit"]
+    if not math.isfinite(r_ref):
+        why = "; ".join(r["message"] for r in reference if r["message"])
+        raise RuntimeError(f"{scene}: the reference runs of {ref_cls.name} failed: {why}")
+    runs.reference += reference
+    runs.limits[scene] = r_ref, reference[0]["limit_uncertainty"]
+    step = files.step_of(data)
+    for name, cls in classes.items():
+        warm_up(data, cls, work, max(factors), bar)
+        for f in factors:
+            bar.set_description(f"{scene}: {name}, dt = {f:g} dt_auto")
+            row, z = one_run(cls, files.with_run(data, step(f)), work, f, scene)
+            runs.trajectories[scene, name, f] = z
+            row["signed_error"] = row["reciprocal_response"] / r_ref - 1
+            row["relative_error"] = abs(row["signed_error"])
+            runs.rows.append(row)
+            bar.update()
+
+
 def run(
     settings: dict, out: Path, quick: bool = False, engines: Sequence | None = None,
     progress: bool = True,
@@ -257,63 +307,56 @@ def run(
     """Run the study; write the CSVs, figure and summary into out (see the module).
 
     ``engines``: names or Engine classes in place of the settings' list. The outcome's
-    tables are by file name; ``tables["workprecision"].attrs`` holds the summary, the
-    reference (``reference``, ``uncertainty``) and the engines left out (``left_out``:
-    name -> reason). RuntimeError when the reference engine cannot run or its runs fail.
+    tables are by file name; ``tables["workprecision"].attrs`` holds the summary, per scene
+    the reference (``reference``, ``uncertainty``: scene -> R^-1) and the engines left out
+    (``left_out``: scene -> {name: reason}). RuntimeError when the reference engine cannot
+    run or its runs fail.
     """
     study = load_study(settings)
-    data = study.scene
-    classes, missing = left_out(study.engines if engines is None else engines, data)
-    for engine, why in missing.items():
-        print(f"work-precision study: leaving out {engine}: {why}", file=sys.stderr)
     ref_cls = get(study.reference)
     if ref_cls.unavailable():
         raise RuntimeError(f"the study needs {study.reference}: {ref_cls.unavailable()}")
-    step, factors = files.step_of(data), study.factors["quick" if quick else "full"]
-    own = [ref_cls] + [c for n, c in classes.items() if not c.external and n != ref_cls.name]
-    rows, trajectories, reference = [], {}, []
-    total = len(classes) * (len(factors) + 1) + len(own) * (len(study.reference_factors) + 1)
+    chosen = study.engines if engines is None else engines
+    split = {name: left_out(chosen, data) for name, data in study.scenes.items()}
+    for scene, (_, missing) in split.items():
+        for engine, why in missing.items():
+            print(f"work-precision study, {scene}: leaving out {engine}: {why}", file=sys.stderr)
+    factors = study.factors["quick" if quick else "full"]
+    own = [1 + sum(not c.external for c in classes.values()) for classes, _ in split.values()]
+    total = sum(len(classes) * (len(factors) + 1) for classes, _ in split.values()) + sum(
+        own) * (len(study.reference_factors) + 1)  # fmt: skip
+    runs, everyone = _Runs(), {}
     with tempfile.TemporaryDirectory(prefix="beadcol_wp_") as tmp, _bar(total, progress) as bar:
-        work = Path(tmp)
-        for cls in own:
-            warm_up(data, cls, work, max(factors), bar)
-            reference += converged(study, cls, work, bar)
-        r_ref = reference[0]["limit"]
-        if not math.isfinite(r_ref):
-            why = "; ".join(r["message"] for r in reference if r["message"])
-            raise RuntimeError(f"the reference runs of {ref_cls.name} failed: {why}")
-        for name, cls in classes.items():
-            warm_up(data, cls, work, max(factors), bar)
-            for f in factors:
-                bar.set_description(f"{name}, dt = {f:g} dt_auto")
-                row, trajectories[name, f] = one_run(cls, files.with_run(data, step(f)), work, f)
-                row["signed_error"] = row["reciprocal_response"] / r_ref - 1
-                row["relative_error"] = abs(row["signed_error"])
-                rows.append(row)
-                bar.update()
+        for scene, (classes, _) in split.items():
+            run_scene(study, scene, classes, factors, Path(tmp), bar, runs)
+            everyone.update(classes)
+    references = {scene: limit for scene, (limit, _) in runs.limits.items()}
     frames = {
-        NAME: pd.DataFrame(rows, columns=CSV_COLUMNS),
-        f"{NAME}_reference": pd.DataFrame(reference).drop(columns=["amplitude"]),
-        f"{NAME}_twins": twin_table(rows, trajectories, classes, study.tolerance),
+        NAME: pd.DataFrame(runs.rows, columns=CSV_COLUMNS),
+        f"{NAME}_reference": pd.DataFrame(runs.reference).drop(columns=["amplitude"]),
+        f"{NAME}_twins": twin_table(runs.rows, runs.trajectories, everyone, study.tolerance),
     }
-    frames[f"{NAME}_orders"] = observed_orders(frames[NAME], r_ref, study.orders)
+    frames[f"{NAME}_orders"] = observed_orders(frames[NAME], references, study.orders)
     frame = frames[NAME]
-    frame.attrs.update(reference=r_ref, uncertainty=reference[0]["limit_uncertainty"],
-                       left_out=missing)  # fmt: skip
-    frame.attrs["versions"] = {r["engine"]: r["engine_version"] for r in rows}
-    text = summary_text(study, frames, scene_from_dict(copy.deepcopy(data), NAME), quick)
+    frame.attrs.update(reference=references, left_out={s: m for s, (_, m) in split.items()},
+                       uncertainty={s: u for s, (_, u) in runs.limits.items()},
+                       versions={r["engine"]: r["engine_version"] for r in runs.rows})  # fmt: skip
+    scenes = {name: scene_from_dict(copy.deepcopy(d), NAME) for name, d in study.scenes.items()}
+    text = summary_text(study, frames, scenes, quick)
     frame.attrs["summary"] = text
     out.mkdir(parents=True, exist_ok=True)
     for name, table in frames.items():
         write_table(out / f"{name}.csv", table)
     (out / f"{NAME}_summary.md").write_text(text)
-    external = [n for n, c in classes.items() if c.external]
-    figures = [figure(frame, r_ref, frame.attrs["uncertainty"], out / f"{NAME}.png", external)]
+    external = [n for n, c in everyone.items() if c.external]
+    twins = frames[f"{NAME}_twins"]
+    figures = [figure(frame, twins, out / f"{NAME}.png", external, study.tolerance)]
     if progress:
         print(text)
-    twins = frames[f"{NAME}_twins"]
     paired = twins[twins.twin != ""]
     agree = int(paired.agree.sum())
-    summary = (f"{NAME}: {len(classes)} engines; {agree} of {len(paired)} twin runs agree to "
-               f"{study.tolerance:g}; {len(missing)} engines left out")  # fmt: skip
+    left = sum(len(m) for _, m in split.values())
+    summary = (f"{NAME}: {len(everyone)} engines on {len(scenes)} scenes; {agree} of "
+               f"{len(paired)} twin runs agree to {study.tolerance:g}; {left} engine-scene "
+               "pairs left out")  # fmt: skip
     return Outcome(frames, figures, summary, agree == len(paired))

@@ -30,21 +30,33 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
-def summary_text(study, frames: dict, scene, quick: bool) -> str:
-    """Return Markdown: the scene, the reference, per engine order and cost, twins, left out."""
-    frame, orders = frames[NAME], frames[f"{NAME}_orders"]
-    ref, twins = frames[f"{NAME}_reference"], frames[f"{NAME}_twins"]
-    col, drv = scene.column, scene.drive
-    r_ref, spread = frame.attrs["reference"], frame.attrs["uncertainty"]
+def verdict(twins: pd.DataFrame, tolerance: float) -> str:
+    """One line: how many external engines' twin runs agree with their twins, or which not."""
+    paired = twins[twins.twin != ""]
+    if paired.empty:
+        return "no external engine with a twin ran"
+    bad = paired[~paired.agree.astype(bool)]
+    if bad.empty:
+        return (f"PASS: {len(paired)} of {len(paired)} runs of {paired.engine.nunique()} codes "
+                f"agree with their twins to {tolerance:g}")  # fmt: skip
+    return (f"FAIL: {len(bad)} of {len(paired)} runs differ from their twins by more than "
+            f"{tolerance:g} ({', '.join(dict.fromkeys(bad.engine))})")  # fmt: skip
+
+
+def _scene_text(study, frames: dict, name: str, scene) -> list[str]:
+    """Return one scene's Markdown: the scene, its reference, orders, costs, twins, left out."""
+    pick = lambda table: table[table.scene == name]  # noqa: E731
+    frame, orders = pick(frames[NAME]), pick(frames[f"{NAME}_orders"])
+    ref, twins = pick(frames[f"{NAME}_reference"]), pick(frames[f"{NAME}_twins"])
+    col, drv, attrs = scene.column, scene.drive, frames[NAME].attrs
+    r_ref, spread = attrs["reference"][name], attrs["uncertainty"][name]
     lines = [
-        "# Work and precision across codes", "",
-        f"CPU: {cpu_name()}; {'quick' if quick else 'full'} mode; one run per engine and dt "
-        "after a warm-up run (wall time of `run_engine`, process start-up included).", "",
-        f"Scene: N = {col.n_beads} beads, {drv.kind} drive, {col.contact_law.name}"
+        f"## Scene `{name}`", "",
+        f"N = {col.n_beads} beads, {drv.kind} drive, {col.contact_law.name}"
         f"{', clipped' if col.clip_attractive else ''}, Omega = {scene.Omega:.3g}, "
         f"Gamma = {scene.Gamma:.3g}, {scene.run.transient_periods:g} transient and "
         f"{scene.run.periods:g} measured periods; "
-        f"dt_auto = {files.step_of(study.scene)(1.0):.6g} s.",
+        f"dt_auto = {files.step_of(study.scenes[name])(1.0):.6g} s.",
         "",
         f"Converged reference: {study.reference} at dt = "
         + ", ".join(f"{f:g}" for f in study.reference_factors)
@@ -59,7 +71,7 @@ def summary_text(study, frames: dict, scene, quick: bool) -> str:
     lines += ["", "| engine | scheme | version | observed order (fit, finest pair) | error at "
               "dt_auto | s at dt_auto | finest error | s at finest | own limit - reference |",
               "|---" * 9 + "|"]  # fmt: skip
-    versions = frame.attrs.get("versions", {})
+    versions = attrs.get("versions", {})
     for o in orders.itertuples():
         sub = frame[(frame.engine == o.engine) & (frame.status == "ok")]
         auto, finest = sub[sub.factor == 1.0], sub.sort_values("dt").head(1)
@@ -71,8 +83,6 @@ def summary_text(study, frames: dict, scene, quick: bool) -> str:
             f"{cell(finest, 'relative_error', '.2e')} | {cell(finest, 'wall_time_s', '.3g')} | "
             f"{o.limit_offset:+.1e} |"
         )
-    lines += ["", "Own limit - reference: the engine's finest steps Richardson-extrapolated "
-              "like the reference, relative to it (near 0: the same limit)."]  # fmt: skip
     first = orders[(orders.order - 1).abs() < FIRST_ORDER]
     lines += ["", f"First order ({', '.join(first.engine) or 'none'}): the damping force takes "
               "the half-step velocities, lagging by dt/2, so the schemes are first order in "
@@ -82,10 +92,9 @@ def summary_text(study, frames: dict, scene, quick: bool) -> str:
         signed = ", ".join(f"{r.signed_error:+.2e} at {r.factor:g}" for r in sub.itertuples())
         lines.append(f"- {o.engine}: not first order over these steps; signed error "
                      f"(R^-1 / reference - 1) by dt / dt_auto: {signed}.")  # fmt: skip
-    failed = frame[frame.status != "ok"]
-    for r in failed.itertuples():
+    for r in frame[frame.status != "ok"].itertuples():
         lines.append(f"- {r.engine} at {r.factor:g} dt_auto failed: {r.message}")
-    lines += ["", f"## Round-off twins (tolerance {study.tolerance:g} relative in R^-1)", ""]
+    lines += ["", f"Round-off twins (tolerance {study.tolerance:g} relative in R^-1):", ""]
     paired = twins[twins.twin != ""]
     for (engine, twin), group in paired.groupby(["engine", "twin"], sort=False):
         lines.append(
@@ -97,44 +106,68 @@ def summary_text(study, frames: dict, scene, quick: bool) -> str:
     for engine, group in twins[twins.twin == ""].groupby("engine", sort=False):
         lines.append(f"- {engine}: no engine of beadcol's own with its scheme "
                      f"{group.scheme.iloc[0]} in the list.")  # fmt: skip
-    if frame.attrs["left_out"]:
-        lines += ["", "## Left out", ""]
-        lines += [f"- {e}: {why}" for e, why in frame.attrs["left_out"].items()]
-    return "\n".join(lines) + "\n"
+    left = attrs["left_out"].get(name, {})
+    if left:
+        lines += ["", "Left out:", ""] + [f"- {e}: {why}" for e, why in left.items()]
+    return lines + [""]
 
 
-def figure(
-    frame: pd.DataFrame, reference: float, uncertainty: float, path: Path, external=()
-) -> Path:
-    """Log-log: error against wall time and against dt, one line per engine.
+def summary_text(study, frames: dict, scenes: dict, quick: bool) -> str:
+    """Return Markdown: the verdict, then per scene its reference, orders and costs, twins."""
+    lines = [
+        "# Work and precision across codes", "",
+        f"CPU: {cpu_name()}; {'quick' if quick else 'full'} mode; one run per engine and dt "
+        "after a warm-up run (wall time of `run_engine`, process start-up included).", "",
+        f"Round-off twins: {verdict(frames[f'{NAME}_twins'], study.tolerance)}.", "",
+        "Own limit - reference: the engine's finest steps Richardson-extrapolated like the "
+        "reference, relative to it (near 0: the same limit).", "",
+    ]  # fmt: skip
+    for name, scene in scenes.items():
+        lines += _scene_text(study, frames, name, scene)
+    return "\n".join(lines)
 
-    The engines named in ``external`` are drawn dashed with open markers, so that a twin
-    lying on its native engine stays visible.
+
+def figure(frame: pd.DataFrame, twins: pd.DataFrame, path: Path, external=(),
+           tolerance: float = 1e-9) -> Path:  # fmt: skip
+    """Log-log, one row per scene: error against wall time and against dt, a line per engine.
+
+    The title gives the twins' verdict. The engines named in ``external`` are drawn dashed
+    with open markers, so that a twin lying on its native engine stays visible.
     """
     from matplotlib.ticker import NullFormatter
 
     plt = pyplot()
-
-    fig, (ax, ax_dt) = plt.subplots(1, 2, figsize=(11, 4.5))
-    for i, (engine, group) in enumerate(frame[frame.status == "ok"].groupby("engine", sort=False)):
-        group = group.sort_values("dt")
-        error = np.maximum(group.relative_error.to_numpy(float), 1e-16)
-        style = dict(marker="osD^vP*X"[i % 8], ls="-", ms=4, label=engine)
-        if engine in external:
-            style.update(ls="--", ms=8, mfc="none")
-        ax.loglog(group.wall_time_s, error, **style)
-        ax_dt.loglog(group.dt, error, **style)
-    for a in (ax, ax_dt):
-        a.axhline(max(uncertainty / reference, 1e-16), color="0.6", lw=0.8, ls="--",
-                  label="reference uncertainty")  # fmt: skip
-        a.set_ylabel("relative error of R^-1 (dimensionless)")
-        a.grid(True, which="both", alpha=0.3)
-        a.legend(fontsize=7)
-    ax.set_xlabel("wall time of the run (s)")
-    ax.set_title("error against run time", fontsize=10)
-    ax_dt.set_xlabel("time step dt (s)")
-    ax_dt.xaxis.set_minor_formatter(NullFormatter())
-    steps = sorted(frame.dt.unique())
-    ax_dt.set_xticks(steps, [f"{dt:.2g}" for dt in steps], fontsize=7)
-    ax_dt.set_title("error against time step", fontsize=10)
+    scenes = list(dict.fromkeys(frame.scene))
+    fig, axes = plt.subplots(len(scenes), 2, figsize=(11, 0.6 + 4.2 * len(scenes)),
+                             squeeze=False)  # fmt: skip
+    text = verdict(twins, tolerance)
+    fig.suptitle(f"Work and precision. Round-off twins: {text}", fontsize=10,
+                 color="tab:green" if text.startswith("PASS") else "tab:red")  # fmt: skip
+    engines = list(dict.fromkeys(frame.engine))
+    for (ax, ax_dt), scene in zip(axes, scenes, strict=True):
+        sub = frame[(frame.scene == scene) & (frame.status == "ok")]
+        for engine, group in sub.groupby("engine", sort=False):
+            group = group.sort_values("dt")
+            error = np.maximum(group.relative_error.to_numpy(float), 1e-16)
+            i = engines.index(engine)  # one colour and marker per engine in every panel
+            style = dict(marker="osD^vP*X"[i % 8], color=f"C{i % 10}", ls="-", ms=4,
+                         label=engine)  # fmt: skip
+            if engine in external:
+                style.update(ls="--", ms=8, mfc="none")
+            ax.loglog(group.wall_time_s, error, **style)
+            ax_dt.loglog(group.dt, error, **style)
+        floor = frame.attrs["uncertainty"][scene] / frame.attrs["reference"][scene]
+        for a in (ax, ax_dt):
+            a.axhline(max(floor, 1e-16), color="0.6", lw=0.8, ls="--",
+                      label="reference uncertainty")  # fmt: skip
+            a.set_ylabel("relative error of R^-1 (dimensionless)")
+            a.grid(True, which="both", alpha=0.3)
+            a.legend(fontsize=7)
+        ax.set_xlabel("wall time of the run (s)")
+        ax.set_title(f"scene {scene}: error against run time", fontsize=10)
+        ax_dt.set_xlabel("time step dt (s)")
+        ax_dt.xaxis.set_minor_formatter(NullFormatter())
+        steps = sorted(sub.dt.unique())
+        ax_dt.set_xticks(steps, [f"{dt:.2g}" for dt in steps], fontsize=7)
+        ax_dt.set_title(f"scene {scene}: error against time step", fontsize=10)
     return save(plt, fig, path)

@@ -59,6 +59,7 @@ def data(tmp_path, monkeypatch):
     ("collisions", 'impact = "beadcol.reference_solver.collision:collide"', "impact"),
     ("speed", "[timing.native]\nfunction = 'x'", "timing.native.function"),
     ("workprecision", "[twins]\nextra = 1", "twins.extra"),
+    ("workprecision", "[scenes.bead]\ncolour = 1", "scenes.bead.colour"),
 ])  # fmt: skip
 def test_an_unknown_key_is_exit_2_naming_file_and_field(data, capsys, tmp_path, name, line,
                                                         field):  # fmt: skip
