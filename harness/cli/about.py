@@ -18,7 +18,10 @@ STUDY_SECONDS = {name: study.seconds for name, study in STUDIES.items()}  # (ful
 
 
 def cmd_bench(args) -> int:
-    """Run the studies (precision ... workprecision, estimates) into --out."""
+    """Run the studies (precision ... workprecision, estimates) into --out.
+
+    Each study's verdict line (PASS or FAIL: its summary) follows it; exit 1 when one fails.
+    """
     out = Path(args.out)
     probe_folder(out, "--out")
     if not args.only:  # how long, before it starts
@@ -32,10 +35,18 @@ def cmd_bench(args) -> int:
             about(full), f"--quick: {about(quick)}")  # fmt: skip
         say(f"running {len(STUDIES)} studies{' (--quick)' if args.quick else ''}: "
             f"{', '.join(STUDIES)}; {this} on 2 cores ({other}); --only NAME runs one")  # fmt: skip
+    failed = []
     for name in args.only or STUDIES:
         say(f"--- {name} ---")
-        studies.run_study(name, out, quick=args.quick)
+        outcome = studies.run_study(name, out, quick=args.quick)
+        say(f"{'PASS' if outcome.passed else 'FAIL'}: {outcome.summary or name}")
+        if not outcome.passed:
+            failed.append(name)
     say(f"wrote the studies into {out}")
+    if failed:  # a study that does not find what it checks is a failing verdict: exit 1
+        say(f"FAIL: {len(failed)} of {len(args.only or STUDIES)} studies did not find what "
+            f"they check: {', '.join(failed)}")  # fmt: skip
+        return EXIT_CHECK
     return EXIT_OK
 
 

@@ -18,6 +18,7 @@ import beadcol
 from beadcol.harness import cli
 from beadcol.harness.cli import about
 from beadcol.harness.progress import ENV, bars_allowed
+from beadcol.harness.studies.study import Outcome
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -171,13 +172,25 @@ def test_debug_leaves_input_errors_one_line(clean_env, capsys):
 # ---------------------------------------------------------------------- bench estimate
 
 
+class Calls(list):
+    """The studies run: (name, quick); ``record(name, passed)`` makes a study's fake run."""
+
+
 @pytest.fixture
 def fake_studies(clean_env):
     """Every study's run (``run`` of its module) replaced by one that records its call."""
-    calls = []
+    calls = Calls()
+
+    def record(name, passed=True):
+        def run(settings, out, quick):
+            calls.append((name, quick))
+            return Outcome({}, [], f"{name}: what it found", passed)
+
+        return run
+
+    calls.record = record
     for name, study in cli.STUDIES.items():
-        record = lambda settings, out, quick, _s=name: calls.append((_s, quick))  # noqa: E731
-        clean_env.setattr(f"{study.module}.run", record)
+        clean_env.setattr(f"{study.module}.run", record(name))
     return calls
 
 
@@ -218,10 +231,20 @@ def test_bench_says_how_long_before_it_starts(fake_studies, capsys, tmp_path, qu
 
 
 def test_bench_with_only_runs_without_the_estimate(fake_studies, capsys, tmp_path):
-    assert cli.main(["bench", "--only", "laws", "--out", str(tmp_path / "b")]) == 0
+    assert cli.main(["bench", "--only", "speed", "--out", str(tmp_path / "b")]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("--- laws ---")
-    assert fake_studies == [("laws", False)]
+    assert out.startswith("--- speed ---\nPASS: speed: what it found\n")
+    assert fake_studies == [("speed", False)]
+
+
+def test_bench_exits_1_when_a_study_fails(fake_studies, clean_env, capsys, tmp_path):
+    """A laws study that does not find what it checks: its verdict line, and exit 1."""
+    clean_env.setattr(f"{cli.STUDIES['laws'].module}.run", fake_studies.record("laws", False))
+    assert cli.main(["bench", "--only", "speed", "--only", "laws",
+                     "--out", str(tmp_path / "b")]) == 1  # fmt: skip
+    lines = capsys.readouterr().out.splitlines()
+    assert "FAIL: laws: what it found" in lines
+    assert lines[-1] == "FAIL: 1 of 2 studies did not find what they check: laws"
 
 
 # ---------------------------------------------------------------------- CSV numbers
