@@ -2,8 +2,9 @@
 
 Goals: R^-1 within 1e-9 (relative) of native-ahead's and the top bead's z(t) within 1e-6 A0,
 on a Hertz column (the paper's law, 10 beads, viscoelastic clipped, bead drive), an undamped
-Hertz column, and undamped Hooke columns (a wall drive by moveWallBy; a bead drive; a ramp).
-A 1 % larger k in the written input.json fails both goals by orders of magnitude. A Python
+Hertz column, Hertz with restitution and Tsuji damping (HertzMindlinVisco, unclipped), and
+undamped Hooke columns (a wall drive by moveWallBy; a bead drive; a ramp).
+A 1 % larger k, or c, in the written input.json fails both goals by orders of magnitude. A Python
 error in the script is a failed row within seconds (``guard.py``; ESyS alone hangs), a time
 limit ends every MPI rank, and what ESyS cannot express is a failed row before any run.
 Each launch costs about 0.6 s, each step about 90 us (10 beads).
@@ -48,9 +49,20 @@ def hooke(kind="wall", **drive):
     })  # fmt: skip
 
 
+def glass(damping="restitution", **contact):
+    """10 soft glass beads (E = 10 MPa), Hertz with q = 1/4 damping, unclipped, bead drive."""
+    given = [f"contact.{k}={v}" for k, v in contact.items()]
+    sets = ["column.n_beads=10", "column.clip_attractive=false", "contact.young=1e7",
+            f"contact.damping='{damping}'", "drive.ramp_periods=0", "drive.Omega=1.5",
+            "drive.Gamma=0.1", *SHORT, *given]  # fmt: skip
+    return load_scene(shipped_path("scene", "glass_restitution"), sets, "glass_restitution")
+
+
 SCENES = {
     "paper": paper,
     "hertz_elastic": lambda: paper("column.b=0", "drive.phase=0.4"),
+    "restitution": glass,
+    "tsuji": lambda: glass("tsuji", restitution=0.7),
     "hooke_wall": hooke,
     "hooke_bead": lambda: hooke("bead"),
     "hooke_ramp": lambda: hooke("bead", ramp_periods=2),
@@ -108,6 +120,33 @@ def test_one_percent_in_k_fails_the_goals(tmp_path, which):
     off, z(t) 840 A0 (the top's rest height moves too) and 0.9 A0."""
     sc = SCENES[which]()
     row, z = Scaled().run(sc, tmp_path)
+    twin, z_twin = run_engine("native-ahead", sc, tmp_path)
+    assert row["status"] == "ok", row["message"]
+    rel, dz = gaps(row, z, twin, z_twin, sc)
+    assert rel > 1e3 * RTOL_R, rel
+    assert dz > 10 * ATOL_Z, dz
+
+
+class ScaledDamping(esys.EsysEngine):
+    """ESyS on an input.json whose every damping coefficient c is 1 % larger."""
+
+    name = "esys-scaled-damping"
+
+    def write(self, scene, folder):
+        inputs = super().write(scene, folder)
+        data = json.loads(inputs.path.read_text())
+        for contact in ("pair", "driver"):
+            data["contact"][contact]["c"] *= 1.01
+        inputs.path.write_text(json.dumps(data))
+        return inputs
+
+
+@pytest.mark.parametrize("which", ["paper", "restitution"])
+def test_one_percent_in_the_damping_fails_the_goals(tmp_path, which):
+    """c x 1.01 (HertzianViscoElastic's A, HertzMindlinVisco's e): R^-1 off by far more
+    than the goal."""
+    sc = SCENES[which]()
+    row, z = ScaledDamping().run(sc, tmp_path)
     twin, z_twin = run_engine("native-ahead", sc, tmp_path)
     assert row["status"] == "ok", row["message"]
     rel, dz = gaps(row, z, twin, z_twin, sc)
@@ -202,9 +241,9 @@ def hooke_damped():
 LACKS = {  # scene -> a phrase of the reason
     "hertz_wall": (lambda: paper("drive.kind=wall"), "no Hertzian wall"),
     "unclipped": (lambda: paper("column.clip_attractive=false"), "clips attractive forces"),
-    "restitution": (
+    "restitution_clipped": (
         lambda: load_scene(shipped_path("scene", "glass_restitution"), [], "glass_restitution"),
-        "q = 1/2 only",
+        "HertzMindlinVisco (q = 1/4) does not clip attractive forces",
     ),
     "hooke_damped": (hooke_damped, "no Hooke damping"),
 }

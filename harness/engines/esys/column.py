@@ -10,6 +10,10 @@ Bodies: the driven bead is sphere id 1 (tag 2, not dynamic), beads 1..N are ids 
 ``HertzianElasticPrms``: F = E sqrt(R_ij)/2 dn^1.5 (no 4/3), so E = 2 k / sqrt(R_ij);
 ``HertzianViscoElasticPrms``: F = 2 E sqrt(R_ij)/3 (dn^1.5 + A sqrt(dn) dn'), clipped at
 F >= 0, so E = 3 k / (2 sqrt(R_ij)), A = c / k (s/m); ``NRotElasticPrms``: F = k dn;
+``HertzMindlinViscoPrms``: F = 4/3 E sqrt(R_ij) dn^1.5 + 2 sqrt(5/3) g sqrt(M_ij E) R_ij^(1/4)
+dn^(1/4) dn', unclipped, g = |ln e| / sqrt(ln^2 e + 3.1415926^2), M_ij = m/2 (the driven
+bead's mass is m), so E = 3 k / (4 sqrt(R_ij)) and e from g (``restitution``): any Hertz
+damping with q = 1/4 (beadcol's restitution and tsuji), the friction zero on a line;
 ``NRotElasticWallPrms``: F = 3.141592654 R normalK dn, so normalK = k / (3.141592654 R).
 Step n: record z(t_n); the driver to z0(t_{n+1}), v0(t_{n+1}) with the clock t += dt
 (``moveParticleTo``, absolute, and ``setParticleVelocity``; the wall by ``moveWallBy``
@@ -23,6 +27,7 @@ import sys
 import time
 
 PI_WALL = 3.141592654  # ESyS' EWallInteraction: k = 3.141592654 R normalK
+PI_HMV = 3.1415926  # the pi of ESyS' HertzMindlinVisco damping (truncated in its source)
 BASE = 1  # the driven bead's id (beads 1..N are ids 2..N+1)
 
 
@@ -37,6 +42,21 @@ def drive_at(t, amplitude, omega, phase, t_ramp):
         dr = 30.0 * x * x * (1.0 - x) * (1.0 - x) / t_ramp
         return amplitude * r * c, amplitude * (dr * c - r * omega * s)
     return amplitude * c, -amplitude * omega * s
+
+
+def restitution(data):
+    """Return HertzMindlinVisco's (E (Pa), e) for the pair law k xi^1.5 + c xi^(1/4) xi'.
+
+    e is the coefficient whose g = |ln e| / sqrt(ln^2 e + PI_HMV^2) gives c; None when c is
+    beyond every e (g >= 1).
+    """
+    pair, r, m = data["contact"]["pair"], data["beads"]["radius"], data["beads"]["mass"]
+    r_ij, m_ij = r / 2.0, m / 2.0
+    e_mod = 0.75 * pair["k"] / math.sqrt(r_ij)
+    g = pair["c"] / (2.0 * math.sqrt(5.0 / 3.0) * math.sqrt(m_ij * e_mod) * r_ij**0.25)
+    if g >= 1.0:
+        return e_mod, None
+    return e_mod, math.exp(-g * PI_HMV / math.sqrt(1.0 - g * g))
 
 
 def lacks(data):
@@ -56,12 +76,18 @@ def lacks(data):
         return ("ESyS-Particle 2.3.5 has no Hooke damping beadcol's (LinearDashpot's force is "
                 "damp pi r^2 dv/dist): Hooke runs undamped")  # fmt: skip
     if law == "hertz" and damped:
-        if pair["q"] != 0.5:
-            return (f"ESyS-Particle runs Hertz damping c xi^q dxi/dt with q = 1/2 only "
-                    f"(HertzianViscoElastic), not q = {pair['q']:g}")  # fmt: skip
-        if not con["clip_attractive"]:
-            return ("ESyS-Particle's HertzianViscoElastic clips attractive forces: set "
-                    "column.clip_attractive = true")  # fmt: skip
+        if pair["q"] not in (0.25, 0.5):
+            return ("ESyS-Particle runs Hertz damping c xi^q dxi/dt with q = 1/2 "
+                    "(HertzianViscoElastic) or 1/4 (HertzMindlinVisco), "
+                    f"not q = {pair['q']:g}")  # fmt: skip
+        if pair["q"] == 0.5 and not con["clip_attractive"]:
+            return ("ESyS-Particle's HertzianViscoElastic (q = 1/2) clips attractive forces: "
+                    "set column.clip_attractive = true")  # fmt: skip
+        if pair["q"] == 0.25 and con["clip_attractive"]:
+            return ("ESyS-Particle's HertzMindlinVisco (q = 1/4) does not clip attractive "
+                    "forces: set column.clip_attractive = false")  # fmt: skip
+        if pair["q"] == 0.25 and restitution(data)[1] is None:
+            return "the damping is beyond every restitution coefficient of HertzMindlinVisco"
     return ""
 
 
@@ -79,6 +105,7 @@ def main(argv):
         GravityPrms,
         HertzianElasticPrms,
         HertzianViscoElasticPrms,
+        HertzMindlinViscoPrms,
         LsmMpi,
         NRotElasticPrms,
         NRotElasticWallPrms,
@@ -125,6 +152,11 @@ def main(argv):
     if con["law"] == "hertz" and pair["q"] is None:
         e_mod = 2.0 * pair["k"] / math.sqrt(r_ij)
         sim.createInteractionGroup(HertzianElasticPrms(name="pairs", E=e_mod, nu=0.0))
+    elif con["law"] == "hertz" and pair["q"] == 0.25:
+        e_mod, cor = restitution(data)
+        hmv = HertzMindlinViscoPrms(name="pairs", youngsModulus=e_mod, poissonsRatio=0.0,
+                                    dynamicMu=0.0, restitution=cor)  # fmt: skip
+        sim.createInteractionGroup(hmv)
     elif con["law"] == "hertz":
         e_mod = 1.5 * pair["k"] / math.sqrt(r_ij)
         visco = HertzianViscoElasticPrms(name="pairs", A=pair["c"] / pair["k"], E=e_mod, nu=0.0)

@@ -109,7 +109,8 @@ class EsysEngine(ExternalCode):
     def info(cls) -> list[str]:
         """Return the command line and the laws ESyS runs."""
         return [f"runs: {cls.command_text()} {INPUT} {OUTPUT}",
-                "laws: Hertz (HertzianElastic; HertzianViscoElastic, q = 1/2, clipped), "
+                "laws: Hertz (HertzianElastic; HertzianViscoElastic, q = 1/2, clipped; "
+                "HertzMindlinVisco, q = 1/4: restitution, tsuji, unclipped), "
                 "bead drive; Hooke undamped (NRotElastic; NRotElasticWall)"]  # fmt: skip
 
     def write(self, scene: Scene, folder: Path) -> Inputs:
