@@ -158,9 +158,14 @@ def mutated_scene(draw):
                 key = draw(st.sampled_from(sorted(scene[section])))
                 del scene[section][key]
                 notes["touched"].add(f"{section}.{key}")
+                # the default of a dropped run length can be long (a glass column's 40
+                # periods at 100 Hz: millions of LAMMPS steps), slow but no hang
+                notes["costly"] |= f"{section}.{key}" in COST_KEYS
         elif op == "drop_section":
-            scene.pop(draw(st.sampled_from(sections)), None)
+            section = draw(st.sampled_from(sections))
+            scene.pop(section, None)
             notes["touched"].add("section")
+            notes["costly"] |= section in ("run", "drive")
         elif op == "unknown_key":
             section = draw(st.sampled_from(sections))
             if isinstance(scene.get(section), dict):
