@@ -1,10 +1,12 @@
-"""Bad scene input through the real command line: exit 2, one line naming file and key.
+"""Bad scene input through the command line: exit 2, one line naming file and key.
 
-Every case runs ``python -m beadcol run`` as a subprocess on a small valid scene (the
-paper's scene with 5 beads and 3 drive periods) changed in one way, and checks the promise
-for bad input (README, exit codes): exit status 2, exactly one line on stderr that names
-the file (or the command-line option) and the offending key, no traceback, and no result
-file written.
+Every case runs ``beadcol run`` on a small valid scene (the paper's scene with 5 beads and
+3 drive periods) changed in one way, and checks the promise for bad input (README, exit
+codes): exit status 2, exactly one line on stderr that names the file (or the command-line
+option) and the offending key, no traceback, and no result file written. The cases of
+``REAL`` run ``python -m beadcol`` as subprocesses; the others run the same ``main`` in
+this process (``fuzz_judge.invoke``: its stdout, stderr and file descriptors captured, an
+uncaught exception a traceback and exit 1), which spares 1.2 s of imports a case.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from pathlib import Path
 
 import pytest
 from conftest import CONTRACT_COLUMNS, to_toml
+from fuzz_judge import invoke
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -184,7 +187,11 @@ GOOD = {
 }
 
 
-def _execute(case: Case, folder: Path):
+# The cases run as real processes: a good run, a comparison, one of each kind of content.
+REAL = {"plain", "compare", "scene_is_a_folder", "missing_file", "huge_kappa", "not_utf8"}
+
+
+def _execute(case: Case, folder: Path, real: bool = True):
     """Run one case in its own folder; (result, scene path, output path)."""
     folder.mkdir(parents=True, exist_ok=True)
     scene_path = folder / ("nosuch.toml" if case.content is None else "scene.toml")
@@ -195,8 +202,11 @@ def _execute(case: Case, folder: Path):
     elif case.content is not None:
         scene_path.write_text(case.content)
     out = folder / ("cmp" if case.command == "compare" else "out.csv")
-    result = beadcol(case.command, scene_path, *case.args, "--out", out)
-    return result, scene_path, out
+    argv = [case.command, scene_path, *case.args, "--out", out]
+    if real:
+        return beadcol(*argv), scene_path, out
+    code, stdout, stderr = invoke(argv, REPO, limit=120)
+    return subprocess.CompletedProcess(argv, code, stdout, stderr), scene_path, out
 
 
 @pytest.fixture(scope="module")
@@ -213,9 +223,11 @@ def outcomes(request, tmp_path_factory):
     )
     cases = {**CASES, **GOOD}
     root = tmp_path_factory.mktemp("beadcol")
+    assert REAL <= set(cases), REAL - set(cases)
     with ThreadPoolExecutor(max_workers=(os.cpu_count() or 2) + 1) as pool:
-        futures = {n: pool.submit(_execute, cases[n], root / n) for n in sorted(wanted)}
-        return {n: f.result() for n, f in futures.items()}
+        futures = {n: pool.submit(_execute, cases[n], root / n) for n in sorted(wanted & REAL)}
+        done = {n: _execute(cases[n], root / n, real=False) for n in sorted(wanted - REAL)}
+        return done | {n: f.result() for n, f in futures.items()}
 
 
 def _check_bad_input(case: Case, outcome) -> None:
