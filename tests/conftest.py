@@ -156,6 +156,7 @@ CODES = {
     "liggghts": (_executable("liggghts"), "apt-get install --no-install-recommends liggghts"),
     "yade": (_executable("yade"), "apt-get install --no-install-recommends yade"),
     "esys": (_executable("esysparticle"), "apt-get install esys-particle"),
+    "gcc": (_executable("gcc"), "apt-get install gcc"),
     "kratos": (_kratos, "pip install KratosMultiphysics KratosDEMApplication"),
     "chromium": (_browser, "apt-get install chromium; pip install -e '.[test]'"),
 }

@@ -2,11 +2,12 @@
 
 The proof is a C program of its own (``column_verlet.c``, the C standard library only):
 velocity Verlet in LAMMPS' order with native's arithmetic, declared
-``velocity-verlet-lammps``, compiled with gcc into a temporary folder (skipped with the
-reason when gcc is missing; CI has gcc). Goals against ``native``: 1e-12 relative in R^-1 and
-1e-9 A0 in the top bead's z(t), on the paper scene (bead drive, viscoelastic Hertz), a Hooke
-scene and a wall drive; a 1 % change of k fails both. Programs that fail (shell scripts) give
-failed rows saying why; every input file beadcol writes validates against the JSON Schema.
+``velocity-verlet-lammps``, compiled with gcc into a temporary folder (the module is
+skipped with the install command when gcc is missing, and fails so in CI). Goals against
+``native``: 1e-12 relative in R^-1 and 1e-9 A0 in the top bead's z(t), on the paper scene
+(bead drive, viscoelastic Hertz), a Hooke scene and a wall drive; a 1 % change of k fails
+both. Programs that fail (shell scripts) give failed rows saying why; every input file
+beadcol writes validates against the JSON Schema.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from beadcol.harness.shipped import shipped_path
 from beadcol.reference_solver.response import response_from_samples
 from beadcol.reference_solver.solver import schedule
 
+pytestmark = pytest.mark.code("gcc")
 SOURCE = Path(__file__).with_name("column_verlet.c")
 SCHEMA = Path(__file__).parents[2] / "harness" / "data" / "schemas" / "engine_input.schema.json"
 RTOL_R, ATOL_Z = 1e-12, 1e-9  # goals: R^-1 relative, trajectory in units of A0
@@ -39,8 +41,7 @@ SHORT = ["run.transient_periods=4", "run.periods=4", "run.steady=false", "measur
 def program(tmp_path_factory):
     """column_verlet compiled with gcc (-O2, warnings as errors)."""
     gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.skip("gcc is not on the PATH: column_verlet.c cannot be compiled")
+    assert gcc is not None  # the module's mark skips (here) or fails (in CI) without it
     out = tmp_path_factory.mktemp("column_verlet") / "column_verlet"
     subprocess.run([gcc, "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", "-o", str(out),
                     str(SOURCE), "-lm"], check=True)  # fmt: skip
