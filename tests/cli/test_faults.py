@@ -28,14 +28,15 @@ from test_sweep import (
 )
 
 RANDOM = random.Random(20261216)  # the moments of the faults, reproducible
-# 16 native cases of about 0.03 s and 4 LAMMPS cases of 1 to 3 s.
+# 16 native cases of about 0.03 s and 4 LAMMPS cases of 0.4 to 0.9 s (steady: the
+# transient doubles to 64 periods at most).
 MIXED = campaign_text(
     "mixed",
     sets={
         "column.n_beads": 20,
         "column.length": 10.0,
-        "run.transient_periods": 4,
-        "run.periods": 60,
+        "run.transient_periods": 8,
+        "run.periods": 30,
     },  # fmt: skip
     axes=[
         {"key": "drive.Omega", "start": 1.0, "stop": 2.0, "num": 8},
