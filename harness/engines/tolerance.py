@@ -10,7 +10,9 @@ Round-off pairs (same model, scheme, dt and window) are held to what doubles can
 heights of a column of height H carry about eps H, eps H / A_N relative to the top bead's
 amplitude A_N = A0 / R^-1, so rtol = ROUNDOFF_SAFETY eps H max(R^-1, 1) / A0 (the paper's
 scene: about 1e-9), from the rows' ``top_height`` and ``amplitude``; rows without a height
-(an older beadcol) keep the fixed ``TOLERANCES["round-off"]``.
+(an older beadcol) keep the fixed ``TOLERANCES["round-off"]``. A column held in contact
+keeps that error bounded; one whose top contact opens (``separated``) lets each step's
+rounding of the heights add up in flight, a random walk: sqrt(steps) times as much.
 """
 
 from __future__ import annotations
@@ -60,18 +62,28 @@ def number(x) -> float:
         return math.nan
 
 
+def flight(row: Mapping) -> float:
+    """Return sqrt(steps) for a row whose top contact opened (``separated``), else 1."""
+    steps = number(row.get("steps"))
+    opened = str(row.get("separated")).lower() == "true"
+    return math.sqrt(steps) if opened and steps >= 1 else 1.0
+
+
 def roundoff(a: Mapping, b: Mapping) -> tuple[float, float, str]:
-    """(rtol, atol, what) of the round-off of two rows: from their heights and amplitudes."""
-    scales = []
+    """(rtol, atol, what) of the round-off of two rows: from their heights and amplitudes.
+
+    ``ROUNDOFF_SAFETY`` eps H max(R^-1, 1) / A0, times sqrt(steps) when a row separated.
+    """
+    scales, walk = [], max(flight(a), flight(b))
     for row in (a, b):
         height, amplitude = number(row.get("top_height")), number(row.get("amplitude"))
         r = number(row.get("reciprocal_response"))
         if not (math.isfinite(height) and amplitude > 0):
             return TOLERANCES["round-off"]
         scales.append(abs(height) * max(r if math.isfinite(r) else 1.0, 1.0) / amplitude)
-    rtol = max(ROUNDOFF_FLOOR, ROUNDOFF_SAFETY * EPS * max(scales))
-    what = f"same model, dt and window: round-off ({ROUNDOFF_SAFETY:g} eps H / A_N = {rtol:.2g})"
-    return rtol, 0.0, what
+    rtol = max(ROUNDOFF_FLOOR, ROUNDOFF_SAFETY * EPS * max(scales) * walk)
+    how = f"{ROUNDOFF_SAFETY:g} eps H / A_N" + (" x sqrt(steps), separated" if walk > 1 else "")
+    return rtol, 0.0, f"same model, dt and window: round-off ({how} = {rtol:.2g})"
 
 
 def phase_tolerance(rtol: float, atol: float, reference: float) -> float:

@@ -19,7 +19,8 @@ def error_columns(row: dict, plan: Plan) -> None:
     references reads it). A row whose length did not get steady has status ``unsteady``.
     """
     r, spread = row.get("reciprocal_response"), row.get("response_spread")
-    floor = roundoff(row, row)[0] / ROUNDOFF_SAFETY  # eps H / A_N: what doubles carry
+    bound = row | {"separated": False}  # the heights' round-off per sample, not in flight
+    floor = roundoff(bound, bound)[0] / ROUNDOFF_SAFETY  # eps H / A_N: what doubles carry
     step = max(SAFETY * abs(plan.delta), floor)
     tol = plan.scene.run.tolerance
     row["tolerance"] = tol if tol else math.nan
