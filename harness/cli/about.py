@@ -35,8 +35,8 @@ def cmd_bench(args) -> int:
             about(full), f"--quick: {about(quick)}")  # fmt: skip
         say(f"running {len(STUDIES)} studies{' (--quick)' if args.quick else ''}: "
             f"{', '.join(STUDIES)}; {this} on 2 cores ({other}); --only NAME runs one")  # fmt: skip
-    failed = []
-    for name in args.only or STUDIES:
+    chosen, failed = args.only or list(STUDIES), []
+    for name in chosen:
         say(f"--- {name} ---")
         outcome = studies.run_study(name, out, quick=args.quick)
         say(f"{'PASS' if outcome.passed else 'FAIL'}: {outcome.summary or name}")
@@ -44,7 +44,7 @@ def cmd_bench(args) -> int:
             failed.append(name)
     say(f"wrote the studies into {out}")
     if failed:  # a study that does not find what it checks is a failing verdict: exit 1
-        say(f"FAIL: {len(failed)} of {len(args.only or STUDIES)} studies did not find what "
+        say(f"FAIL: {len(failed)} of {len(chosen)} studies did not find what "
             f"they check: {', '.join(failed)}")  # fmt: skip
         return EXIT_CHECK
     return EXIT_OK

@@ -62,26 +62,38 @@ def number(x) -> float:
         return math.nan
 
 
+def flag(x) -> bool:
+    """Return whether a row's flag is set (True, or its CSV text "True"/"true")."""
+    return str(x).lower() == "true"
+
+
+def per_sample(row: Mapping) -> float:
+    """Return eps H max(R^-1, 1) / A0: the round-off of a row's heights relative to A_N.
+
+    NaN when the row has no height or amplitude (an older beadcol).
+    """
+    height, amplitude = number(row.get("top_height")), number(row.get("amplitude"))
+    if not (math.isfinite(height) and amplitude > 0):
+        return math.nan
+    r = number(row.get("reciprocal_response"))
+    return EPS * abs(height) * max(r if math.isfinite(r) else 1.0, 1.0) / amplitude
+
+
 def flight(row: Mapping) -> float:
     """Return sqrt(steps) for a row whose top contact opened (``separated``), else 1."""
     steps = number(row.get("steps"))
-    opened = str(row.get("separated")).lower() == "true"
-    return math.sqrt(steps) if opened and steps >= 1 else 1.0
+    return math.sqrt(steps) if flag(row.get("separated")) and steps >= 1 else 1.0
 
 
 def roundoff(a: Mapping, b: Mapping) -> tuple[float, float, str]:
     """(rtol, atol, what) of the round-off of two rows: from their heights and amplitudes.
 
-    ``ROUNDOFF_SAFETY`` eps H max(R^-1, 1) / A0, times sqrt(steps) when a row separated.
+    ``ROUNDOFF_SAFETY`` x the larger ``per_sample``, times sqrt(steps) when a row separated.
     """
-    scales, walk = [], max(flight(a), flight(b))
-    for row in (a, b):
-        height, amplitude = number(row.get("top_height")), number(row.get("amplitude"))
-        r = number(row.get("reciprocal_response"))
-        if not (math.isfinite(height) and amplitude > 0):
-            return TOLERANCES["round-off"]
-        scales.append(abs(height) * max(r if math.isfinite(r) else 1.0, 1.0) / amplitude)
-    rtol = max(ROUNDOFF_FLOOR, ROUNDOFF_SAFETY * EPS * max(scales) * walk)
+    scale, walk = max(per_sample(a), per_sample(b)), max(flight(a), flight(b))
+    if not math.isfinite(scale):
+        return TOLERANCES["round-off"]
+    rtol = max(ROUNDOFF_FLOOR, ROUNDOFF_SAFETY * scale * walk)
     how = f"{ROUNDOFF_SAFETY:g} eps H / A_N" + (" x sqrt(steps), separated" if walk > 1 else "")
     return rtol, 0.0, f"same model, dt and window: round-off ({how} = {rtol:.2g})"
 

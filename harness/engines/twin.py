@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from beadcol.harness.engines.tolerance import ROUNDOFF_SAFETY, roundoff
+from beadcol.harness.engines.tolerance import ROUNDOFF_FLOOR, ROUNDOFF_SAFETY, per_sample
 from beadcol.reference_solver.accuracy import SAFETY, Plan
 
 
@@ -12,15 +12,14 @@ def error_columns(row: dict, plan: Plan) -> None:
     """Fill a measured row's error columns (and an unsteady row's status) from its plan.
 
     ``error_step`` = ``error_estimate`` = SAFETY |step delta|, at least the round-off of the
-    row's heights, eps H / A_N (``tolerance.roundoff`` without its safety); ``error_phase``
-    (rad) the phase's by the same rule;
+    row's heights per sample, eps H / A_N (``tolerance.per_sample``, not in flight);
+    ``error_phase`` (rad) the phase's by the same rule;
     ``error_transient`` = SAFETY |R^-1's change to the run twice as long|;
     ``error_window`` the half-window spread over R^-1 (reported: the gate of the
     references reads it). A row whose length did not get steady has status ``unsteady``.
     """
     r, spread = row.get("reciprocal_response"), row.get("response_spread")
-    bound = row | {"separated": False}  # the heights' round-off per sample, not in flight
-    floor = roundoff(bound, bound)[0] / ROUNDOFF_SAFETY  # eps H / A_N: what doubles carry
+    floor = max(ROUNDOFF_FLOOR / ROUNDOFF_SAFETY, per_sample(row))  # what doubles carry
     step = max(SAFETY * abs(plan.delta), floor)
     tol = plan.scene.run.tolerance
     row["tolerance"] = tol if tol else math.nan

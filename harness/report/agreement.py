@@ -16,6 +16,7 @@ from beadcol.harness import engines
 from beadcol.harness.engines.tolerance import (
     RELATIONS,
     TOLERANCES,
+    flag,
     phase_tolerance,
     rank,
     relation,
@@ -169,13 +170,13 @@ def gate(a: Mapping, b: Mapping, gating=RELATIONS) -> tuple[bool, str]:
 def _outside(row: Mapping, rtol: float) -> list[str]:
     """Why a time-domain row is outside the references' regime (empty: inside)."""
     why = []
-    if str(row.get("separated")).lower() == "true":
+    if flag(row.get("separated")):
         why.append("separated")
     strain = _number(row.get("linear_strain"))
     if not strain <= LINEAR_STRAIN:
         why.append(f"strain {strain:.2g} > {LINEAR_STRAIN:g}" if math.isfinite(strain)
                    else "linear strain unknown")  # fmt: skip
-    clipped = str(row.get("clip_attractive")).lower() == "true"
+    clipped = flag(row.get("clip_attractive"))
     if clipped and not _number(row.get("linear_force_ratio")) < 1.0:
         why.append("a clipped contact would pull (force ratio >= 1)")
     r, spread = _number(row.get("reciprocal_response")), _number(row.get("response_spread"))

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from beadcol.harness.engines.tolerance import RELATIONS
+from beadcol.harness.engines.tolerance import RELATIONS, flag
 from beadcol.harness.output import atomic_write_text
 
 SCHEMA = "beadcol-summary/1"
@@ -43,11 +43,6 @@ def worst(pair: pd.DataFrame) -> pd.Series | None:
     """Return the comparison of largest max(scaled error, phase scaled error) (None: none)."""
     scaled = pair[["scaled_error", "phase_scaled_error"]].astype(float).max(axis=1)
     return None if scaled.isna().all() else pair.loc[scaled.idxmax()]
-
-
-def _true(x) -> bool:
-    """Return whether a flag of a table (True, "True" or "true") is set."""
-    return str(x).lower() == "true"
 
 
 def _flag(column: pd.Series) -> pd.Series:
@@ -135,11 +130,11 @@ def junit(table: pd.DataFrame, name: str) -> str:
                        f"{r.tolerance_atol:.3g}); phase difference {r.phase_difference_rad:.3g}"
                        f" rad, scaled error {r.phase_scaled_error:.3g} (tolerance "
                        f"{r.phase_tolerance_rad:.3g} rad)")  # fmt: skip
-            if not _true(r.gates):
+            if not flag(r.gates):
                 ET.SubElement(case, "skipped", message=f"{r.gate_reason}; {numbers}")
                 n_skip += 1
-            elif not _true(r.passed):
-                what = "modulus" if not _true(r.modulus_passed) else "phase"
+            elif not flag(r.passed):
+                what = "modulus" if not flag(r.modulus_passed) else "phase"
                 ET.SubElement(case, "failure", message=f"{what} outside tolerance: {numbers}",
                               type="outside tolerance").text = numbers  # fmt: skip
                 n_fail += 1
@@ -193,7 +188,7 @@ def regression_junit(table: pd.DataFrame, name: str) -> str:
         for _, r in sub.iterrows():
             case = ET.SubElement(suite, "testcase", classname=f"{name}.{engine}",
                                  name=f"{r.case} {r.quantity}", time="0")  # fmt: skip
-            if _true(r.moved):
+            if flag(r.moved):
                 text = (
                     f"baseline {r.baseline!r}, now {r.now!r}, difference {r.difference!r} "
                     f"(rtol {r.rtol!r}, atol {r.atol!r})" + (f": {r.why}" if r.why else "")

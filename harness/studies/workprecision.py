@@ -40,7 +40,7 @@ from beadcol.harness.progress import bars_allowed
 from beadcol.harness.reader import InputError
 from beadcol.harness.studies import files
 from beadcol.harness.studies.study import Key, Outcome, modes, positive
-from beadcol.harness.studies.workprecision_report import figure, summary_text
+from beadcol.harness.studies.workprecision_report import figure, summary_text, verdict
 
 SOURCE = "studies/workprecision.toml"
 NAME = "workprecision"
@@ -273,18 +273,22 @@ class _Runs:
     limits: dict = field(default_factory=dict)  # scene -> (R^-1 limit, its uncertainty)
 
 
+def own_engines(study: Study, classes: dict) -> list[type[Engine]]:
+    """Return the engines converged on a scene: the reference, then beadcol's others."""
+    ref_cls = get(study.reference)
+    return [ref_cls] + [c for n, c in classes.items() if not c.external and n != ref_cls.name]
+
+
 def run_scene(study: Study, scene: str, classes: dict, factors, work: Path, bar, runs: _Runs):
     """Run the reference, then every engine at every factor, on one scene (into runs)."""
-    data, ref_cls = study.scenes[scene], get(study.reference)
-    own = [ref_cls] + [c for n, c in classes.items() if not c.external and n != ref_cls.name]
-    reference = []
-    for cls in own:
+    data, reference = study.scenes[scene], []
+    for cls in own_engines(study, classes):
         warm_up(data, cls, work, max(factors), bar)
         reference += converged(study, scene, cls, work, bar)
     r_ref = reference[0]["limit"]
     if not math.isfinite(r_ref):
         why = "; ".join(r["message"] for r in reference if r["message"])
-        raise RuntimeError(f"{scene}: the reference runs of {ref_cls.name} failed: {why}")
+        raise RuntimeError(f"{scene}: the reference runs of {study.reference} failed: {why}")
     runs.reference += reference
     runs.limits[scene] = r_ref, reference[0]["limit_uncertainty"]
     step = files.step_of(data)
@@ -322,9 +326,8 @@ def run(
         for engine, why in missing.items():
             print(f"work-precision study, {scene}: leaving out {engine}: {why}", file=sys.stderr)
     factors = study.factors["quick" if quick else "full"]
-    own = [1 + sum(not c.external for c in classes.values()) for classes, _ in split.values()]
-    total = sum(len(classes) * (len(factors) + 1) for classes, _ in split.values()) + sum(
-        own) * (len(study.reference_factors) + 1)  # fmt: skip
+    total = sum(len(classes) * (len(factors) + 1) + len(own_engines(study, classes))
+                * (len(study.reference_factors) + 1) for classes, _ in split.values())  # fmt: skip
     runs, everyone = _Runs(), {}
     with tempfile.TemporaryDirectory(prefix="beadcol_wp_") as tmp, _bar(total, progress) as bar:
         for scene, (classes, _) in split.items():
@@ -353,10 +356,8 @@ def run(
     figures = [figure(frame, twins, out / f"{NAME}.png", external, study.tolerance)]
     if progress:
         print(text)
-    paired = twins[twins.twin != ""]
-    agree = int(paired.agree.sum())
+    passed, line = verdict(twins, study.tolerance)
     left = sum(len(m) for _, m in split.values())
-    summary = (f"{NAME}: {len(everyone)} engines on {len(scenes)} scenes; {agree} of "
-               f"{len(paired)} twin runs agree to {study.tolerance:g}; {left} engine-scene "
-               "pairs left out")  # fmt: skip
-    return Outcome(frames, figures, summary, agree == len(paired))
+    summary = (f"{NAME}: {len(everyone)} engines on {len(scenes)} scenes; {line}; {left} "
+               "engine-scene pairs left out")  # fmt: skip
+    return Outcome(frames, figures, summary, passed)

@@ -30,17 +30,17 @@ def cpu_name() -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
-def verdict(twins: pd.DataFrame, tolerance: float) -> str:
-    """One line: how many external engines' twin runs agree with their twins, or which not."""
+def verdict(twins: pd.DataFrame, tolerance: float) -> tuple[bool, str]:
+    """Whether every external engine's twin runs agree with their twins, and the line saying so."""
     paired = twins[twins.twin != ""]
     if paired.empty:
-        return "no external engine with a twin ran"
+        return True, "no external engine with a twin ran"
     bad = paired[~paired.agree.astype(bool)]
     if bad.empty:
-        return (f"PASS: {len(paired)} of {len(paired)} runs of {paired.engine.nunique()} codes "
-                f"agree with their twins to {tolerance:g}")  # fmt: skip
-    return (f"FAIL: {len(bad)} of {len(paired)} runs differ from their twins by more than "
-            f"{tolerance:g} ({', '.join(dict.fromkeys(bad.engine))})")  # fmt: skip
+        return True, (f"PASS: {len(paired)} of {len(paired)} runs of {paired.engine.nunique()} "
+                      f"codes agree with their twins to {tolerance:g}")  # fmt: skip
+    return False, (f"FAIL: {len(bad)} of {len(paired)} runs differ from their twins by more "
+                   f"than {tolerance:g} ({', '.join(dict.fromkeys(bad.engine))})")  # fmt: skip
 
 
 def _scene_text(study, frames: dict, name: str, scene) -> list[str]:
@@ -118,7 +118,7 @@ def summary_text(study, frames: dict, scenes: dict, quick: bool) -> str:
         "# Work and precision across codes", "",
         f"CPU: {cpu_name()}; {'quick' if quick else 'full'} mode; one run per engine and dt "
         "after a warm-up run (wall time of `run_engine`, process start-up included).", "",
-        f"Round-off twins: {verdict(frames[f'{NAME}_twins'], study.tolerance)}.", "",
+        f"Round-off twins: {verdict(frames[f'{NAME}_twins'], study.tolerance)[1]}.", "",
         "Own limit - reference: the engine's finest steps Richardson-extrapolated like the "
         "reference, relative to it (near 0: the same limit).", "",
     ]  # fmt: skip
@@ -140,9 +140,9 @@ def figure(frame: pd.DataFrame, twins: pd.DataFrame, path: Path, external=(),
     scenes = list(dict.fromkeys(frame.scene))
     fig, axes = plt.subplots(len(scenes), 2, figsize=(11, 0.6 + 4.2 * len(scenes)),
                              squeeze=False)  # fmt: skip
-    text = verdict(twins, tolerance)
+    passed, text = verdict(twins, tolerance)
     fig.suptitle(f"Work and precision. Round-off twins: {text}", fontsize=10,
-                 color="tab:green" if text.startswith("PASS") else "tab:red")  # fmt: skip
+                 color="tab:green" if passed else "tab:red")  # fmt: skip
     engines = list(dict.fromkeys(frame.engine))
     for (ax, ax_dt), scene in zip(axes, scenes, strict=True):
         sub = frame[(frame.scene == scene) & (frame.status == "ok")]

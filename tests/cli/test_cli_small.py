@@ -172,25 +172,22 @@ def test_debug_leaves_input_errors_one_line(clean_env, capsys):
 # ---------------------------------------------------------------------- bench estimate
 
 
-class Calls(list):
-    """The studies run: (name, quick); ``record(name, passed)`` makes a study's fake run."""
+def fake_run(calls: list, name: str, passed: bool = True):
+    """A study's run that records its call in calls and finds what it checks, or not."""
+
+    def run(settings, out, quick):
+        calls.append((name, quick))
+        return Outcome({}, [], f"{name}: what it found", passed)
+
+    return run
 
 
 @pytest.fixture
 def fake_studies(clean_env):
     """Every study's run (``run`` of its module) replaced by one that records its call."""
-    calls = Calls()
-
-    def record(name, passed=True):
-        def run(settings, out, quick):
-            calls.append((name, quick))
-            return Outcome({}, [], f"{name}: what it found", passed)
-
-        return run
-
-    calls.record = record
+    calls = []
     for name, study in cli.STUDIES.items():
-        clean_env.setattr(f"{study.module}.run", record(name))
+        clean_env.setattr(f"{study.module}.run", fake_run(calls, name))
     return calls
 
 
@@ -239,7 +236,7 @@ def test_bench_with_only_runs_without_the_estimate(fake_studies, capsys, tmp_pat
 
 def test_bench_exits_1_when_a_study_fails(fake_studies, clean_env, capsys, tmp_path):
     """A laws study that does not find what it checks: its verdict line, and exit 1."""
-    clean_env.setattr(f"{cli.STUDIES['laws'].module}.run", fake_studies.record("laws", False))
+    clean_env.setattr(f"{cli.STUDIES['laws'].module}.run", fake_run(fake_studies, "laws", False))
     assert cli.main(["bench", "--only", "speed", "--only", "laws",
                      "--out", str(tmp_path / "b")]) == 1  # fmt: skip
     lines = capsys.readouterr().out.splitlines()

@@ -7,7 +7,8 @@ undamped Hooke columns (a wall drive by moveWallBy; a bead drive; a ramp).
 A 1 % larger k, or c, in the written input.json fails both goals by orders of magnitude. A Python
 error in the script is a failed row within seconds (``guard.py``; ESyS alone hangs), a time
 limit ends every MPI rank, and what ESyS cannot express is a failed row before any run.
-Each launch costs about 0.6 s, each step about 90 us (10 beads).
+Each launch costs about 0.6 s, each step about 90 us (10 beads). ``pytest -rP`` prints the
+measured figures.
 """
 
 from __future__ import annotations
@@ -87,69 +88,55 @@ def test_esys_matches_native_ahead(tmp_path, which):
     assert row["esys_version"]
     assert row["esys_run_s"] > 0
     rel, dz = gaps(row, z, twin, z_twin, sc)
+    print(f"{which}: R^-1 {rel:.2g} relative, z {dz:.2g} A0 from native-ahead")
     assert rel <= RTOL_R, rel
     assert dz <= ATOL_Z, dz
 
 
 class Scaled(esys.EsysEngine):
-    """ESyS on an input.json whose every k is 1 % larger (a planted error), at its own rest."""
+    """ESyS on an input.json whose every ``coefficient`` (k or c) is 1 % larger, at its rest.
+
+    A planted error: a larger k moves the rest state too, which is recomputed for it.
+    """
 
     name = "esys-scaled"
+    coefficient = "k"
 
     def write(self, scene, folder):
         inputs = super().write(scene, folder)
         data = json.loads(inputs.path.read_text())
         con, n = data["contact"], data["beads"]["n"]
-        weight = data["beads"]["mass"] * data["gravity"]
         for contact in ("pair", "driver"):
-            con[contact]["k"] *= 1.01
-        heights, overlaps = [0.0], []
-        for k in range(n):  # the rest state of the scaled law: k xi_k^p = (N - k) m g
-            law = con["driver" if k == 0 else "pair"]
-            overlaps.append(((n - k) * weight / law["k"]) ** (1.0 / law["p"]))
-            gap = data["beads"]["radius"] * (1 if k == 0 and data["drive"]["kind"] == "wall" else 2)
-            heights.append(heights[-1] + gap - overlaps[-1])
-        data["rest"] = {"heights": heights, "overlaps": overlaps}
+            con[contact][self.coefficient] *= 1.01
+        if self.coefficient == "k":  # the rest state of the scaled law: k xi_k^p = (N - k) m g
+            weight, heights, overlaps = data["beads"]["mass"] * data["gravity"], [0.0], []
+            for k in range(n):
+                law = con["driver" if k == 0 else "pair"]
+                overlaps.append(((n - k) * weight / law["k"]) ** (1.0 / law["p"]))
+                wall = k == 0 and data["drive"]["kind"] == "wall"
+                heights.append(heights[-1] + data["beads"]["radius"] * (1 if wall else 2)
+                               - overlaps[-1])  # fmt: skip
+            data["rest"] = {"heights": heights, "overlaps": overlaps}
         inputs.path.write_text(json.dumps(data))
         return inputs
 
 
-@pytest.mark.parametrize("which", ["paper", "hooke_wall"])
-def test_one_percent_in_k_fails_the_goals(tmp_path, which):
+@pytest.mark.parametrize(("coefficient", "which"), [
+    ("k", "paper"), ("k", "hooke_wall"), ("c", "paper"), ("c", "restitution"),
+])  # fmt: skip
+def test_one_percent_in_a_coefficient_fails_the_goals(tmp_path, coefficient, which):
     """k x 1.01 (at the scaled law's rest): measured R^-1 4e-3 (paper), 0.2 (hooke_wall)
-    off, z(t) 840 A0 (the top's rest height moves too) and 0.9 A0."""
+    off, z(t) 840 A0 (the top's rest height moves too) and 0.9 A0; c x 1.01
+    (HertzianViscoElastic's A, HertzMindlinVisco's e): R^-1 5.3e-6 (paper), 5.8e-4
+    (restitution) off. ``-rP`` prints the measured figures."""
     sc = SCENES[which]()
-    row, z = Scaled().run(sc, tmp_path)
+    planted = Scaled()
+    planted.coefficient = coefficient
+    row, z = planted.run(sc, tmp_path)
     twin, z_twin = run_engine("native-ahead", sc, tmp_path)
     assert row["status"] == "ok", row["message"]
     rel, dz = gaps(row, z, twin, z_twin, sc)
-    assert rel > 1e3 * RTOL_R, rel
-    assert dz > 10 * ATOL_Z, dz
-
-
-class ScaledDamping(esys.EsysEngine):
-    """ESyS on an input.json whose every damping coefficient c is 1 % larger."""
-
-    name = "esys-scaled-damping"
-
-    def write(self, scene, folder):
-        inputs = super().write(scene, folder)
-        data = json.loads(inputs.path.read_text())
-        for contact in ("pair", "driver"):
-            data["contact"][contact]["c"] *= 1.01
-        inputs.path.write_text(json.dumps(data))
-        return inputs
-
-
-@pytest.mark.parametrize("which", ["paper", "restitution"])
-def test_one_percent_in_the_damping_fails_the_goals(tmp_path, which):
-    """c x 1.01 (HertzianViscoElastic's A, HertzMindlinVisco's e): R^-1 off by far more
-    than the goal."""
-    sc = SCENES[which]()
-    row, z = ScaledDamping().run(sc, tmp_path)
-    twin, z_twin = run_engine("native-ahead", sc, tmp_path)
-    assert row["status"] == "ok", row["message"]
-    rel, dz = gaps(row, z, twin, z_twin, sc)
+    print(f"{coefficient} x 1.01 on {which}: R^-1 {rel:.2g} relative, z {dz:.2g} A0")
     assert rel > 1e3 * RTOL_R, rel
     assert dz > 10 * ATOL_Z, dz
 

@@ -377,35 +377,44 @@ def test_removing_a_fix_removes_the_ones_serving_it():
 
 
 FLIGHT = ["column.n_beads=2", "drive.Omega=1.0", "drive.ramp_periods=2",
-          "run.transient_periods=4", "run.periods=5"]  # fmt: skip
+          "run.transient_periods=4", "run.periods=5", "measure.trajectory=true"]  # fmt: skip
 
 
 def test_a_flying_top_bead_meets_lammps_within_the_round_off_of_its_flight(tmp_path):
     """The stiff column cut to 2 beads at Omega = 1: its top bead flies (separated).
 
     In flight each step's rounding of the heights (LAMMPS holds absolute heights, native
-    displacements) adds up, a random walk: measured 3.7e-9 relative in R^-1 over 21,460
-    steps (the transient doubled to 32 periods), 12 times the bound column's tolerance
-    10 eps H / A_N = 3.0e-10 and 0.08 of sqrt(steps) times that (4.4e-8). A native column
-    damped 1 % more (b x 1.01; kappa x 1.01 only rescales time at a given Omega) is 3.5e-3
-    off, 8e4 times the tolerance.
+    displacements) adds up, a random walk: the top bead's z of the two codes, 1.1e-10 A0 apart
+    in the first period (held in contact), end up to 1.2e-7 A0 apart; R^-1 3.7e-9 apart over
+    21,460 steps (the transient doubled to 32 periods), 12 times the bound column's
+    tolerance 10 eps H / A_N = 3.0e-10 and 0.08 of sqrt(steps) times that (4.4e-8). A native
+    column damped 1 % more (b x 1.01; kappa x 1.01 only rescales time at a given Omega) is
+    3.5e-3 off, 8e4 times the tolerance. ``-rP`` prints the measured figures.
     """
     from beadcol.harness.engines import load_scene
-    from beadcol.harness.engines.tolerance import roundoff
+    from beadcol.harness.engines.tolerance import ROUNDOFF_SAFETY, per_sample, roundoff
     from beadcol.harness.shipped import shipped_path
 
     stiff = shipped_path("scene", "stiff_column")
     sc = load_scene(stiff, FLIGHT, "stiff_column")
-    native, _ = run_engine("native", sc, tmp_path)
-    code, _ = run_engine("lammps", sc, tmp_path)
+    native, z_native = run_engine("native", sc, tmp_path)
+    code, z_code = run_engine("lammps", sc, tmp_path)
     assert native["separated"] is True
     assert code["separated"] is True
     rtol, _, what = roundoff(native, code)
     assert "sqrt(steps)" in what
     diff = abs(native["reciprocal_response"] / code["reciprocal_response"] - 1)
-    assert diff <= rtol, (diff, rtol)
-    bound = [row | {"separated": False} for row in (native, code)]
-    assert diff > 3 * roundoff(*bound)[0]  # the bound column's tolerance would fail it
+    bound = ROUNDOFF_SAFETY * max(per_sample(native), per_sample(code))
+    dz = np.abs(np.asarray(z_native) - np.asarray(z_code)) / sc.drive.amplitude
+    periods = native["transient_periods"] + native["periods"]  # the run as the rows ran it
+    first = dz[: int(len(dz) // periods)]  # the first period
     damped = load_scene(stiff, [*FLIGHT, f"column.b={1.01 * 0.03!r}"], "stiff_column")
     changed, _ = run_engine("native", damped, tmp_path)
-    assert abs(changed["reciprocal_response"] / code["reciprocal_response"] - 1) > 10 * rtol
+    moved = abs(changed["reciprocal_response"] / code["reciprocal_response"] - 1)
+    print(f"R^-1 {diff:.2g} apart, {diff / bound:.3g} x the bound tolerance {bound:.2g}, "
+          f"{diff / rtol:.2g} x the flight's {rtol:.2g}; z {first.max():.2g} A0 apart in the "
+          f"first period, {dz.max():.2g} A0 at most; b x 1.01: {moved:.2g}")  # fmt: skip
+    assert diff <= rtol, (diff, rtol)
+    assert diff > 3 * bound  # the bound column's tolerance would fail it
+    assert dz.max() > 10 * first.max()  # the gap grows in flight
+    assert moved > 10 * rtol

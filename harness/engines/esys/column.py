@@ -44,6 +44,11 @@ def drive_at(t, amplitude, omega, phase, t_ramp):
     return amplitude * c, -amplitude * omega * s
 
 
+def effective(r, m):
+    """Return ESyS' R_ij and M_ij of two equal spheres, as its source computes them."""
+    return 1.0 / (1.0 / r + 1.0 / r), 1.0 / (1.0 / m + 1.0 / m)
+
+
 def restitution(data):
     """Return HertzMindlinVisco's (E (Pa), e) for the pair law k xi^1.5 + c xi^(1/4) xi'.
 
@@ -51,7 +56,7 @@ def restitution(data):
     beyond every e (g >= 1).
     """
     pair, r, m = data["contact"]["pair"], data["beads"]["radius"], data["beads"]["mass"]
-    r_ij, m_ij = r / 2.0, m / 2.0
+    r_ij, m_ij = effective(r, m)
     e_mod = 0.75 * pair["k"] / math.sqrt(r_ij)
     g = pair["c"] / (2.0 * math.sqrt(5.0 / 3.0) * math.sqrt(m_ij * e_mod) * r_ij**0.25)
     if g >= 1.0:
@@ -148,7 +153,7 @@ def main(argv):
     gravity = Vec3(0.0, 0.0, -data["gravity"])
     sim.createInteractionGroup(GravityPrms(name="gravity", acceleration=gravity))
     pair = con["pair"]
-    r_ij = 1.0 / (1.0 / r + 1.0 / r)
+    r_ij = effective(r, m)[0]
     if con["law"] == "hertz" and pair["q"] is None:
         e_mod = 2.0 * pair["k"] / math.sqrt(r_ij)
         sim.createInteractionGroup(HertzianElasticPrms(name="pairs", E=e_mod, nu=0.0))
